@@ -1,0 +1,27 @@
+# Two commands do everything on a fresh machine: `make reproduce` and `make test`.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+
+$(VENV)/.installed: environment.txt pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install -r environment.txt
+	touch $@
+
+.PHONY: setup reproduce test lint bench lab
+setup: $(VENV)/.installed
+
+reproduce: setup  ## run every notebook top to bottom in the full profile, in place
+	$(PY) -m pclast_lite.reproduce
+
+test: setup  ## strict nbval on the notebooks + unit tests, quick profile
+	$(VENV)/bin/pytest --nbval --nbval-current-env notebooks/ tests/
+
+lint: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+bench: setup
+	$(PY) -m pclast_lite.bench env
+
+lab: setup
+	$(VENV)/bin/jupyter lab notebooks/

@@ -1,0 +1,55 @@
+"""pclast_lite: a teaching re-implementation of *PcLast: Discovering Plannable Continuous
+Latent States* (ICML 2024).
+
+Importing the package registers the maze environments with Gymnasium (see
+:mod:`pclast_lite.envs`). The public API is re-exported here; see the README section
+"Using pclast_lite".
+"""
+
+from pclast_lite.config import PROFILES, DataConfig, current_profile
+from pclast_lite.data import TransitionDataset, collect, get_dataset, load, save
+from pclast_lite.envs import (
+    ENV_IDS,
+    HALLWAY,
+    MAX_ACTION,
+    PRESETS,
+    ROOMS,
+    SPIRAL,
+    SUCCESS_DISTANCE,
+    Maze,
+    PointMazeEnv,
+    get_maze,
+    position_to_index,
+    position_to_pixel,
+    render_observations,
+)
+from pclast_lite.geometry import GeodesicOracle
+from pclast_lite.seeding import seed_everything
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ENV_IDS",
+    "HALLWAY",
+    "MAX_ACTION",
+    "PRESETS",
+    "PROFILES",
+    "ROOMS",
+    "SPIRAL",
+    "SUCCESS_DISTANCE",
+    "DataConfig",
+    "GeodesicOracle",
+    "Maze",
+    "PointMazeEnv",
+    "TransitionDataset",
+    "collect",
+    "current_profile",
+    "get_dataset",
+    "get_maze",
+    "load",
+    "position_to_index",
+    "position_to_pixel",
+    "render_observations",
+    "save",
+    "seed_everything",
+]

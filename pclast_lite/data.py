@@ -1,0 +1,225 @@
+"""Offline datasets: one long uniformly random walk per maze (paper §4.1 and Appendix).
+
+The paper trains from 500K transitions of a uniformly random policy. We store them as **one long
+walk**: ``states[0]`` is drawn uniformly from free space and ``states[t + 1]`` is the maze's step
+from ``states[t]`` under ``actions[t] ~ U([-0.2, 0.2]^2)``. One walk, not episodes, because the
+multi-step inverse model (paper eq. 1) and the contrastive map (eq. 3-6) draw pairs
+``(x_t, x_{t+k})`` up to ``k = K_max`` apart, and a single walk has no episode boundaries to
+avoid. Datasets hold positions only; observation images are rendered on demand, in batches.
+
+Files are compressed ``.npz`` with arrays ``states`` and ``actions`` and a JSON ``meta`` record
+(schema version, maze, seed, size, SHA-256 of the arrays). They are written atomically and
+validated on load; :func:`get_dataset` caches them by (maze, size, seed).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pclast_lite.config import DataConfig
+from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze
+from pclast_lite.envs.observation import (
+    GRID_SIZE,
+    pixel_center,
+    position_to_index,
+    render_observations,
+)
+from pclast_lite.io import arrays_sha256, atomic_write
+
+SCHEMA_VERSION = 1
+"""Version of the dataset file layout; :func:`load` refuses any other."""
+
+POLICY = "uniform random actions in [-0.2, 0.2]^2, one walk from a uniform free start"
+
+
+@dataclass(frozen=True, eq=False)
+class TransitionDataset:
+    """A random walk in a maze: ``states`` ``(n + 1, 2)`` and ``actions`` ``(n, 2)``."""
+
+    maze: Maze
+    """The maze the walk was collected in."""
+
+    states: np.ndarray
+    """Visited positions, ``states[t + 1] = maze.step(states[t], actions[t])``."""
+
+    actions: np.ndarray
+    """Actions taken, each coordinate in ``[-0.2, 0.2]``."""
+
+    seed: int
+    """Seed the walk was drawn with."""
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    @property
+    def positions(self) -> np.ndarray:
+        """Position before each transition, shape ``(n, 2)``."""
+        return self.states[:-1]
+
+    @property
+    def next_positions(self) -> np.ndarray:
+        """Position after each transition, shape ``(n, 2)``."""
+        return self.states[1:]
+
+    def observations(self, index: np.ndarray) -> np.ndarray:
+        """Observation images of ``states[index]``, shape ``(len(index), 1, 100, 100)``."""
+        return render_observations(self.states[np.asarray(index)])
+
+    @property
+    def sha256(self) -> str:
+        """Checksum of the arrays, as stored in the file."""
+        return arrays_sha256([self.states, self.actions])
+
+    def visits(self) -> np.ndarray:
+        """How often the walk visited each observation pixel, image layout ``(100, 100)``."""
+        counts = np.bincount(position_to_index(self.states), minlength=GRID_SIZE * GRID_SIZE)
+        return counts.reshape(GRID_SIZE, GRID_SIZE)
+
+    def coverage(self) -> float:
+        """Fraction of free cells (cells whose centre is free) the walk visited at least once."""
+        rows, cols = np.divmod(np.arange(GRID_SIZE * GRID_SIZE), GRID_SIZE)
+        free = self.maze.is_free(pixel_center(rows, cols))
+        visited = self.visits().reshape(-1) > 0
+        return float(np.sum(visited & free) / np.sum(free))
+
+
+def _as_int(value: Any) -> Any:
+    return int(value) if isinstance(value, np.integer) else value
+
+
+def collect(maze: Maze | str, num_transitions: int, seed: int) -> TransitionDataset:
+    """Walk ``num_transitions`` uniformly random steps through ``maze``."""
+    maze = get_maze(maze)
+    # NumPy integers are welcome here; DataConfig itself insists on plain ints.
+    config = DataConfig(num_transitions=_as_int(num_transitions), seed=_as_int(seed))
+    rng = np.random.default_rng(config.seed)
+    start = maze.sample_free(rng, 1)[0]
+    actions = rng.uniform(-MAX_ACTION, MAX_ACTION, size=(config.num_transitions, 2))
+    states = maze.walk(start, actions)
+    return TransitionDataset(maze=maze, states=states, actions=actions, seed=config.seed)
+
+
+def save(dataset: TransitionDataset, path: str | Path) -> Path:
+    """Write ``dataset`` to ``path`` (``.npz``) atomically."""
+    meta = {
+        "schema_version": SCHEMA_VERSION,
+        "maze": dataset.maze.to_dict(),
+        "seed": dataset.seed,
+        "num_transitions": len(dataset),
+        "policy": POLICY,
+        "sha256": dataset.sha256,
+    }
+
+    def write(handle: Any) -> None:
+        np.savez_compressed(
+            handle, states=dataset.states, actions=dataset.actions, meta=np.array(json.dumps(meta))
+        )
+
+    return atomic_write(path, write)
+
+
+def load(path: str | Path, maze: Maze | str | None = None) -> TransitionDataset:
+    """Read and validate a dataset file; with ``maze``, also check it was collected there."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no dataset file at {path}")
+    try:
+        archive = np.load(path, allow_pickle=False)
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as error:
+        raise ValueError(f"{path} is not a readable .npz dataset: {error}") from error
+    if not isinstance(archive, np.lib.npyio.NpzFile):
+        raise ValueError(f"{path} holds a single .npy array, not a pclast_lite dataset archive")
+    with archive:
+        missing = {"states", "actions", "meta"} - set(archive.files)
+        if missing:
+            raise ValueError(
+                f"{path} is not a pclast_lite dataset: it lacks {sorted(missing)} "
+                f"(has {sorted(archive.files)})"
+            )
+        try:
+            states, actions = archive["states"], archive["actions"]
+            meta = json.loads(str(archive["meta"]))
+        except (ValueError, zipfile.BadZipFile, OSError) as error:
+            raise ValueError(
+                f"{path}: its arrays or meta record cannot be read ({error})"
+            ) from error
+    if not isinstance(meta, dict):
+        raise ValueError(
+            f"{path}: the meta record must be a JSON object; got {type(meta).__name__}"
+        )
+    version = meta.get("schema_version")
+    if version != SCHEMA_VERSION:
+        raise ValueError(
+            f"{path} has schema version {version!r}; this pclast_lite reads version "
+            f"{SCHEMA_VERSION}. Delete the file to collect it again."
+        )
+    n = meta.get("num_transitions")
+    if states.dtype != np.float64 or actions.dtype != np.float64:
+        raise ValueError(
+            f"{path}: states and actions must be float64; got {states.dtype}, {actions.dtype}"
+        )
+    if not isinstance(n, int) or states.shape != (n + 1, 2) or actions.shape != (n, 2):
+        raise ValueError(
+            f"{path}: expected states ({n} + 1, 2) and actions ({n}, 2) for {n} transitions; "
+            f"got {states.shape} and {actions.shape}"
+        )
+    try:
+        file_maze = Maze.from_dict(meta["maze"])
+    except (KeyError, TypeError, ValueError) as error:
+        raise ValueError(
+            f"{path}: the meta record's maze is missing or invalid ({error!r})"
+        ) from error
+    seed = meta.get("seed")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"{path}: the meta record's seed must be a non-negative int; got {seed!r}")
+    dataset = TransitionDataset(maze=file_maze, states=states, actions=actions, seed=seed)
+    if dataset.sha256 != meta.get("sha256"):
+        raise ValueError(
+            f"{path}: checksum mismatch (recorded {meta.get('sha256')}, contents hash to "
+            f"{dataset.sha256}); the file is corrupt or was edited"
+        )
+    if maze is not None and get_maze(maze) != file_maze:
+        raise ValueError(
+            f"{path} was collected in maze {file_maze.name!r} ({file_maze.fingerprint}), "
+            f"not in the requested {get_maze(maze).name!r} ({get_maze(maze).fingerprint})"
+        )
+    return dataset
+
+
+def cache_dir() -> Path:
+    """Where datasets are cached: ``PCLAST_CACHE_DIR`` or ``~/.cache/pclast_lite``."""
+    return Path(os.environ.get("PCLAST_CACHE_DIR", Path.home() / ".cache" / "pclast_lite"))
+
+
+def dataset_path(
+    maze: Maze | str, num_transitions: int, seed: int, root: Path | None = None
+) -> Path:
+    """The cache file of the dataset ``(maze, num_transitions, seed)``."""
+    maze = get_maze(maze)
+    name = f"{maze.name}-{maze.fingerprint}-n{num_transitions}-s{seed}.npz"
+    return (root or cache_dir()) / "datasets" / name
+
+
+def get_dataset(
+    maze: Maze | str, config: DataConfig | None = None, root: Path | None = None
+) -> TransitionDataset:
+    """Load the cached dataset for ``(maze, config)`` or collect and cache it.
+
+    ``config`` defaults to :meth:`DataConfig.for_profile` of the current profile. A cached file
+    that fails validation is an error, not silently replaced.
+    """
+    maze = get_maze(maze)
+    config = config or DataConfig.for_profile()
+    path = dataset_path(maze, config.num_transitions, config.seed, root)
+    if path.exists():
+        return load(path, maze=maze)
+    dataset = collect(maze, config.num_transitions, config.seed)
+    save(dataset, path)
+    return dataset

@@ -1,0 +1,250 @@
+"""Geodesic ground truth: shortest free-space distances and optimal step counts (beyond the paper).
+
+The paper judges clusters and plans by eye; we measure them against the maze's true geometry.
+The free space is discretised on the observation grid (100x100 cells of side 0.01):
+
+* a **node** is a cell whose centre is free (farther than the wall radius from every wall);
+* two nodes at most 3 cells apart in each coordinate (offsets such as (1, 0), (1, 1), (2, 1),
+  (3, 1), (3, 2): 32 directions) are joined by an edge of their centre distance when the
+  straight move between the centres keeps clear of every wall. With 32 directions a shortest
+  grid path is at most 1/cos(9.2°) − 1 ≈ 1.3 % longer than the straight line it follows (an
+  8-connected grid would be up to 8 % longer);
+* a position is **anchored** to the nearest node in its 5x5 neighbourhood that it can see
+  without crossing a wall's centre line.
+
+The geodesic distance between two positions is their straight-line distance when the straight
+move is clear, else link + Dijkstra distance between anchors + link: at most about 1.3 % plus
+one cell (0.01) longer than the true shortest path. :meth:`GeodesicOracle.optimal_steps` counts
+the fewest environment steps (each a straight, clear move of at most 0.2 per coordinate),
+by breadth-first search over node centres; it is exact up to one step.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cached_property
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra, shortest_path
+
+from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze
+from pclast_lite.envs.observation import GRID_SIZE, pixel_center, position_to_pixel
+
+_CHUNK = 512
+
+_GRID_OFFSETS = tuple(
+    (dr, dc)
+    for dr in range(0, 4)
+    for dc in range(-3, 4)
+    if (dr > 0 or dc > 0) and math.gcd(dr, abs(dc)) == 1
+)
+"""Half of the 32 primitive grid directions within 3 cells; edges are added both ways."""
+
+
+def _cross(ox: np.ndarray, oy: np.ndarray, ax: np.ndarray, ay: np.ndarray) -> np.ndarray:
+    return ox * ay - oy * ax
+
+
+def segments_intersect(p: np.ndarray, q: np.ndarray, walls: np.ndarray) -> np.ndarray:
+    """True where segment ``p[i]-q[i]`` properly intersects or touches any wall centre line."""
+    p = np.asarray(p, dtype=np.float64).reshape(-1, 1, 2)
+    q = np.asarray(q, dtype=np.float64).reshape(-1, 1, 2)
+    walls = np.asarray(walls, dtype=np.float64).reshape(1, -1, 4)
+    if walls.shape[1] == 0:
+        return np.zeros(p.shape[0], dtype=bool)
+    a, b = walls[..., :2], walls[..., 2:]
+    d1 = _cross(*(b - a).transpose(2, 0, 1), *(p - a).transpose(2, 0, 1))
+    d2 = _cross(*(b - a).transpose(2, 0, 1), *(q - a).transpose(2, 0, 1))
+    d3 = _cross(*(q - p).transpose(2, 0, 1), *(a - p).transpose(2, 0, 1))
+    d4 = _cross(*(q - p).transpose(2, 0, 1), *(b - p).transpose(2, 0, 1))
+    return np.any((d1 * d2 <= 0) & (d3 * d4 <= 0), axis=1)
+
+
+def _point_segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    t = np.clip(np.sum((x - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-300), 0, 1)
+    return np.linalg.norm(x - (a + t[..., None] * ab), axis=-1)
+
+
+def segment_clearance(p: np.ndarray, q: np.ndarray, walls: np.ndarray) -> np.ndarray:
+    """Smallest distance between segment ``p[i]-q[i]`` and any wall centre line (inf if none)."""
+    p = np.asarray(p, dtype=np.float64).reshape(-1, 1, 2)
+    q = np.asarray(q, dtype=np.float64).reshape(-1, 1, 2)
+    walls = np.asarray(walls, dtype=np.float64).reshape(1, -1, 4)
+    if walls.shape[1] == 0:
+        return np.full(p.shape[0], np.inf)
+    a, b = walls[..., :2], walls[..., 2:]
+    dist = np.minimum.reduce(
+        [
+            _point_segment_distance(p, a, b),
+            _point_segment_distance(q, a, b),
+            _point_segment_distance(a, p, q),
+            _point_segment_distance(b, p, q),
+        ]
+    )
+    hits = segments_intersect(p, q, walls[0])
+    return np.where(hits, 0.0, np.min(dist, axis=1))
+
+
+class GeodesicOracle:
+    """Shortest free-space distances and step counts in one maze; see the module docstring."""
+
+    def __init__(self, maze: Maze | str) -> None:
+        """Build the free-space grid graph of ``maze`` (see the module docstring)."""
+        self.maze = get_maze(maze)
+        rows, cols = np.divmod(np.arange(GRID_SIZE * GRID_SIZE), GRID_SIZE)
+        self.centres = pixel_center(rows, cols)
+        """Centre of every cell, indexed like the observation's flat pixel index."""
+        self.is_node = self.maze.wall_distance(self.centres) > self.maze.radius
+        """Whether each cell's centre is free, shape ``(10000,)``."""
+        self._walls = self.maze.interior_segments
+        self.graph = self._grid_graph()
+        """Sparse weighted adjacency of the 32-direction grid (CSR, 10000x10000)."""
+
+    def _offset_pairs(self, dr: int, dc: int) -> tuple[np.ndarray, np.ndarray]:
+        rows, cols = np.divmod(np.arange(GRID_SIZE * GRID_SIZE), GRID_SIZE)
+        r2, c2 = rows + dr, cols + dc
+        inside = (r2 >= 0) & (r2 < GRID_SIZE) & (c2 >= 0) & (c2 < GRID_SIZE)
+        src = np.flatnonzero(inside & self.is_node)
+        dst = r2[src] * GRID_SIZE + c2[src]
+        keep = self.is_node[dst]
+        return src[keep], dst[keep]
+
+    def _clear(self, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+        p, q = self.centres[src], self.centres[dst]
+        r = self.maze.radius
+        walls = self._walls
+        clear = np.ones(len(src), dtype=bool)
+        if len(walls) == 0:
+            return clear
+        # Most moves are nowhere near a wall: a bounding-box test skips the exact distance there.
+        lo, hi = np.minimum(p, q)[:, None, :], np.maximum(p, q)[:, None, :]
+        wall_lo = np.minimum(walls[:, :2], walls[:, 2:])[None] - r
+        wall_hi = np.maximum(walls[:, :2], walls[:, 2:])[None] + r
+        near = np.any(np.all((lo <= wall_hi) & (hi >= wall_lo), axis=2), axis=1)
+        clear[near] = segment_clearance(p[near], q[near], walls) > r
+        return clear
+
+    def _symmetric(self, src: np.ndarray, dst: np.ndarray, weight: np.ndarray) -> csr_matrix:
+        n = GRID_SIZE * GRID_SIZE
+        return csr_matrix(
+            (
+                np.concatenate([weight, weight]),
+                (np.concatenate([src, dst]), np.concatenate([dst, src])),
+            ),
+            shape=(n, n),
+        )
+
+    def _grid_graph(self) -> csr_matrix:
+        srcs, dsts = [], []
+        for dr, dc in _GRID_OFFSETS:
+            src, dst = self._offset_pairs(dr, dc)
+            keep = self._clear(src, dst)
+            srcs.append(src[keep])
+            dsts.append(dst[keep])
+        src, dst = np.concatenate(srcs), np.concatenate(dsts)
+        weight = np.linalg.norm(self.centres[src] - self.centres[dst], axis=1)
+        return self._symmetric(src, dst, weight)
+
+    @cached_property
+    def step_graph(self) -> csr_matrix:
+        """Unweighted graph joining node centres one environment step apart (built on first use)."""
+        reach = round(MAX_ACTION * GRID_SIZE)
+        srcs, dsts = [], []
+        for dr in range(0, reach + 1):
+            for dc in range(-reach, reach + 1):
+                if dr == 0 and dc <= 0:
+                    continue
+                src, dst = self._offset_pairs(dr, dc)
+                keep = self._clear(src, dst)
+                srcs.append(src[keep])
+                dsts.append(dst[keep])
+        src, dst = np.concatenate(srcs), np.concatenate(dsts)
+        return self._symmetric(src, dst, np.ones(len(src)))
+
+    def _check_points(self, points: np.ndarray, what: str) -> np.ndarray:
+        pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim == 1:
+            pts = pts.reshape(1, -1)
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise ValueError(f"{what} must have shape (2,) or (n, 2); got {np.shape(points)}")
+        free = self.maze.is_free(pts)
+        if not np.all(free):
+            bad = pts[np.flatnonzero(~free)[0]]
+            raise ValueError(f"{what} contains {tuple(bad.tolist())}, which is not a free position")
+        return pts
+
+    def anchor(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Node index and link length of each free position ``(n, 2)``."""
+        pts = self._check_points(points, "points")
+        rows, cols = position_to_pixel(pts)
+        best = np.full(len(pts), -1)
+        best_len = np.full(len(pts), np.inf)
+        for dr in range(-2, 3):
+            for dc in range(-2, 3):
+                r, c = rows + dr, cols + dc
+                inside = (r >= 0) & (r < GRID_SIZE) & (c >= 0) & (c < GRID_SIZE)
+                node = np.where(inside, r * GRID_SIZE + c, 0)
+                length = np.linalg.norm(self.centres[node] - pts, axis=1)
+                ok = inside & self.is_node[node] & (length < best_len)
+                ok[ok] &= ~segments_intersect(pts[ok], self.centres[node[ok]], self._walls)
+                best = np.where(ok, node, best)
+                best_len = np.where(ok, length, best_len)
+        if np.any(best < 0):
+            bad = pts[np.flatnonzero(best < 0)[0]]
+            raise ValueError(f"position {tuple(bad.tolist())} has no free grid cell in reach")
+        return best, best_len
+
+    def _straight(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return segment_clearance(a, b, self._walls) > self.maze.radius
+
+    def distance_field(self, point: np.ndarray) -> np.ndarray:
+        """Geodesic distance from ``point`` to every cell centre, image layout ``(100, 100)``.
+
+        Cells whose centre is not free are ``inf``.
+        """
+        node, link = self.anchor(point)
+        field = dijkstra(self.graph, indices=int(node[0])) + link[0]
+        field[~self.is_node] = np.inf
+        return field.reshape(GRID_SIZE, GRID_SIZE)
+
+    def _pairwise(
+        self, graph: csr_matrix, a: np.ndarray, b: np.ndarray, unweighted: bool
+    ) -> np.ndarray:
+        node_a, _ = self.anchor(a)
+        node_b, _ = self.anchor(b)
+        out = np.empty(len(a))
+        sources, inverse = np.unique(node_a, return_inverse=True)
+        for start in range(0, len(sources), _CHUNK):
+            chunk = sources[start : start + _CHUNK]
+            dist = shortest_path(graph, directed=False, unweighted=unweighted, indices=chunk)
+            mask = (inverse >= start) & (inverse < start + len(chunk))
+            out[mask] = dist[inverse[mask] - start, node_b[mask]]
+        return out
+
+    def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Geodesic distance between positions ``a[i]`` and ``b[i]``, shape ``(n,)``."""
+        a = self._check_points(a, "a")
+        b = self._check_points(b, "b")
+        if a.shape != b.shape:
+            raise ValueError(f"a and b must have the same shape; got {a.shape} and {b.shape}")
+        _, link_a = self.anchor(a)
+        _, link_b = self.anchor(b)
+        via_grid = link_a + self._pairwise(self.graph, a, b, unweighted=False) + link_b
+        straight = np.linalg.norm(a - b, axis=1)
+        return np.where(self._straight(a, b), straight, np.maximum(via_grid, straight))
+
+    def optimal_steps(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Fewest environment steps from ``a[i]`` to exactly ``b[i]`` (exact up to one step)."""
+        a = self._check_points(a, "a")
+        b = self._check_points(b, "b")
+        if a.shape != b.shape:
+            raise ValueError(f"a and b must have the same shape; got {a.shape} and {b.shape}")
+        one_step = self._straight(a, b) & (np.max(np.abs(a - b), axis=1) <= MAX_ACTION)
+        hops = self._pairwise(self.step_graph, a, b, unweighted=True)
+        steps = np.where(one_step, 1.0, np.maximum(hops, 2.0))
+        steps[np.all(a == b, axis=1)] = 0.0
+        if not np.all(np.isfinite(steps)):
+            raise ValueError("some goals are unreachable from their starts in this maze")
+        return steps.astype(np.int64)

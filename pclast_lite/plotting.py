@@ -1,0 +1,35 @@
+"""Maze figures: walls drawn over image-layout fields (visits, distances, later clusters)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import matplotlib.axes
+import numpy as np
+
+from pclast_lite.envs.maze import Maze
+
+
+def draw_walls(ax: matplotlib.axes.Axes, maze: Maze, color: str = "black") -> None:
+    """Draw the walls of ``maze`` at their true thickness on ``ax`` in unit-square coordinates."""
+    points_per_unit = ax.get_window_extent().width / ax.figure.dpi * 72.0
+    width = max(maze.wall_thickness * points_per_unit, 1.0)
+    for x1, y1, x2, y2 in maze.segments:
+        ax.plot([x1, x2], [y1, y2], color=color, linewidth=width, solid_capstyle="round")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+def show_field(
+    ax: matplotlib.axes.Axes, maze: Maze, field: np.ndarray, **imshow: Any
+) -> matplotlib.image.AxesImage:
+    """Show a ``(100, 100)`` image-layout field (row 0 at the top) with the walls on top."""
+    values = np.where(np.isfinite(field), field, np.nan)
+    image = ax.imshow(
+        values, extent=(0, 1, 0, 1), origin="upper", interpolation="nearest", **imshow
+    )
+    draw_walls(ax, maze)
+    return image

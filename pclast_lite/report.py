@@ -1,0 +1,95 @@
+"""Where notebooks put their figures and headline numbers.
+
+Figures go to ``figures/NN_name.png`` and numbers to ``results/NN_name.json`` under the output
+root: ``PCLAST_OUTPUT_DIR`` if set, else the nearest folder at or above the working directory
+that holds a ``pyproject.toml`` (the repository when a notebook runs from ``notebooks/``), else
+the working directory. Runs in a profile other than ``full`` write to ``figures/<profile>/`` and
+``results/<profile>/`` so that they never overwrite the committed full-profile results.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import re
+from pathlib import Path
+from typing import Any
+
+import matplotlib.figure
+
+from pclast_lite.config import current_profile
+from pclast_lite.io import atomic_write, write_json
+
+_NAME = re.compile(r"^\d\d_[a-z0-9_]+$")
+
+
+def output_root() -> Path:
+    """The folder holding ``figures/`` and ``results/``; see the module docstring."""
+    if "PCLAST_OUTPUT_DIR" in os.environ:
+        return Path(os.environ["PCLAST_OUTPUT_DIR"])
+    cwd = Path.cwd().resolve()
+    for folder in (cwd, *cwd.parents):
+        if (folder / "pyproject.toml").is_file():
+            return folder
+    return cwd
+
+
+def _folder(kind: str) -> Path:
+    profile = current_profile()
+    folder = output_root() / kind
+    return folder if profile == "full" else folder / profile
+
+
+def _check_name(name: str) -> None:
+    if not _NAME.match(name):
+        raise ValueError(
+            f"name must look like 'NN_topic' (two digits, lower-case words); got {name!r}"
+        )
+
+
+def save_figure(fig: matplotlib.figure.Figure, name: str) -> Path:
+    """Save ``fig`` as ``figures/<name>.png`` atomically and return the path."""
+    _check_name(name)
+    path = _folder("figures") / f"{name}.png"
+    return atomic_write(
+        path, lambda handle: fig.savefig(handle, format="png", dpi=110, bbox_inches="tight")
+    )
+
+
+def versions() -> dict[str, str]:
+    """Python and key package versions, recorded with every result."""
+    import gymnasium
+    import numpy
+    import pymunk
+    import sklearn
+    import torch
+
+    return {
+        "python": platform.python_version(),
+        "numpy": numpy.__version__,
+        "torch": torch.__version__,
+        "gymnasium": gymnasium.__version__,
+        "pymunk": pymunk.version,
+        "scikit-learn": sklearn.__version__,
+    }
+
+
+def save_results(
+    name: str,
+    metrics: dict[str, Any],
+    config: dict[str, Any],
+    seeds: list[int],
+    seconds: float,
+) -> Path:
+    """Write ``results/<name>.json`` with the profile, seeds, config, metrics and seconds."""
+    _check_name(name)
+    record = {
+        "name": name,
+        "profile": current_profile(),
+        "seeds": list(seeds),
+        "config": config,
+        "metrics": metrics,
+        "seconds": round(float(seconds), 3),
+        "versions": versions(),
+    }
+    return write_json(_folder("results") / f"{name}.json", record)

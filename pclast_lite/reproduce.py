@@ -1,0 +1,97 @@
+"""Run every notebook top to bottom, in order, in place: ``python -m pclast_lite.reproduce``.
+
+Each notebook runs in a fresh kernel with ``PCLAST_PROFILE`` set to the chosen profile (default
+``full``) and ``PCLAST_QUIET=1`` (no progress bars in committed outputs), from the ``notebooks/``
+folder. Its metadata gets a ``pclast_lite`` record: profile, seconds, date and package versions.
+
+    python -m pclast_lite.reproduce                  # all notebooks, full profile
+    python -m pclast_lite.reproduce --only 00 02     # notebooks 00 and 02
+    python -m pclast_lite.reproduce --profile quick
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import sys
+import time
+from pathlib import Path
+
+import nbformat
+from nbclient import NotebookClient
+
+from pclast_lite.config import PROFILES
+from pclast_lite.report import versions
+
+DEFAULT_NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+
+
+def find_notebooks(folder: Path, only: list[str] | None = None) -> list[Path]:
+    """The ``NN_*.ipynb`` notebooks in ``folder``, sorted; ``only`` keeps those numbers."""
+    notebooks = sorted(p for p in folder.glob("[0-9][0-9]_*.ipynb"))
+    if only:
+        wanted = {n.zfill(2) for n in only}
+        unknown = wanted - {p.name[:2] for p in notebooks}
+        if unknown:
+            raise ValueError(
+                f"no notebook numbered {sorted(unknown)} in {folder}; "
+                f"have {[p.name[:2] for p in notebooks]}"
+            )
+        notebooks = [p for p in notebooks if p.name[:2] in wanted]
+    return notebooks
+
+
+def run_notebook(path: Path, profile: str, timeout: int) -> float:
+    """Execute ``path`` in place in ``profile``, stamp its metadata, return the seconds taken."""
+    if profile not in PROFILES:
+        raise ValueError(f"profile must be one of {PROFILES}; got {profile!r}")
+    notebook = nbformat.read(path, as_version=4)
+    previous = {key: os.environ.get(key) for key in ("PCLAST_PROFILE", "PCLAST_QUIET")}
+    os.environ.update(PCLAST_PROFILE=profile, PCLAST_QUIET="1")
+    start = time.perf_counter()
+    try:
+        client = NotebookClient(
+            notebook,
+            timeout=timeout,
+            kernel_name="python3",
+            resources={"metadata": {"path": str(path.parent)}},
+        )
+        client.execute()
+    finally:
+        for key, value in previous.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+    seconds = time.perf_counter() - start
+    notebook.metadata["pclast_lite"] = {
+        "profile": profile,
+        "seconds": round(seconds, 1),
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "versions": versions(),
+    }
+    nbformat.write(notebook, path)
+    return seconds
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--profile", choices=PROFILES, default="full")
+    parser.add_argument("--only", nargs="+", metavar="NN", help="notebook numbers to run")
+    parser.add_argument("--notebooks", type=Path, default=DEFAULT_NOTEBOOKS, help="notebook folder")
+    parser.add_argument("--timeout", type=int, default=7200, help="seconds allowed per cell")
+    args = parser.parse_args(argv)
+    total = 0.0
+    for path in find_notebooks(args.notebooks, args.only):
+        print(f"running {path.name} ({args.profile}) ...", flush=True)
+        seconds = run_notebook(path, args.profile, args.timeout)
+        total += seconds
+        print(f"  done in {seconds:.1f} s", flush=True)
+    print(f"all done in {total:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,128 @@
+import dataclasses
+import random
+
+import numpy as np
+import pytest
+import torch
+
+from pclast_lite import PointMazeEnv
+from pclast_lite.config import PROFILES, DataConfig, current_profile
+from pclast_lite.progress import progress, quiet
+from pclast_lite.seeding import seed_everything
+
+
+def test_profile_set_by_conftest():
+    assert current_profile() == "quick"
+
+
+@pytest.mark.parametrize(
+    ("value", "expected"), [("quick", "quick"), ("full", "full"), (" QUICK ", "quick")]
+)
+def test_current_profile_reads_env(monkeypatch, value, expected):
+    monkeypatch.setenv("PCLAST_PROFILE", value)
+    assert current_profile() == expected
+
+
+def test_current_profile_default_full(monkeypatch):
+    monkeypatch.delenv("PCLAST_PROFILE")
+    assert current_profile() == "full"
+    assert DataConfig.for_profile().num_transitions == 500_000
+
+
+@pytest.mark.parametrize("value", ["fast", "quickly", "0"])
+def test_current_profile_invalid(monkeypatch, value):
+    monkeypatch.setenv("PCLAST_PROFILE", value)
+    with pytest.raises(ValueError) as error:
+        current_profile()
+    assert all(name in str(error.value) for name in PROFILES)
+    assert value in str(error.value)
+
+
+def test_data_config_for_profile(monkeypatch):
+    assert PROFILES == ("full", "quick")
+    assert DataConfig.for_profile("full").num_transitions == 500_000
+    assert DataConfig.for_profile("quick").num_transitions == 100_000
+    assert DataConfig.for_profile().num_transitions == 100_000  # conftest: quick
+    monkeypatch.setenv("PCLAST_PROFILE", "full")
+    assert DataConfig.for_profile().num_transitions == 500_000
+    assert DataConfig.for_profile("quick").seed == 0
+    with pytest.raises(ValueError, match="full"):
+        DataConfig.for_profile("medium")
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"num_transitions": 0},
+        {"num_transitions": -3},
+        {"num_transitions": 10.0},
+        {"num_transitions": "10"},
+        {"num_transitions": 10, "seed": -1},
+        {"num_transitions": 10, "seed": 1.5},
+        {"num_transitions": 10, "seed": None},
+    ],
+)
+def test_data_config_invalid(kwargs):
+    with pytest.raises(ValueError):
+        DataConfig(**kwargs)
+
+
+def test_data_config_frozen_and_dict():
+    config = DataConfig(num_transitions=10, seed=2)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.num_transitions = 20
+    assert config.to_dict() == {"num_transitions": 10, "seed": 2}
+    assert config == DataConfig(10, 2)
+
+
+def _draws(seed, env=None):
+    generator = seed_everything(seed, env)
+    out = {
+        "random": random.random(),
+        "numpy": np.random.rand(),
+        "torch": torch.rand(3).tolist(),
+        "generator": generator.random(4).tolist(),
+    }
+    if env is not None:
+        obs, _ = env.reset()
+        out["obs"] = (obs["achieved_goal"].tolist(), obs["desired_goal"].tolist())
+        out["action"] = env.action_space.sample().tolist()
+    return out
+
+
+def test_seed_everything_repeatable():
+    first = _draws(5, PointMazeEnv("spiral"))
+    second = _draws(5, PointMazeEnv("spiral"))
+    assert first == second
+    other = _draws(6, PointMazeEnv("spiral"))
+    for key in first:
+        assert first[key] != other[key], key
+
+
+def test_seed_everything_without_env_and_numpy_int():
+    assert _draws(np.int64(3)) == _draws(3)
+    assert _draws(2**40)["numpy"] == _draws(2**40)["numpy"]
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "3", True, None])
+def test_seed_everything_rejects_bad_seed(seed):
+    with pytest.raises(ValueError):
+        seed_everything(seed)
+
+
+@pytest.mark.parametrize(
+    ("value", "expected"), [("1", True), ("yes", True), ("0", False), ("", False)]
+)
+def test_quiet(monkeypatch, value, expected):
+    monkeypatch.setenv("PCLAST_QUIET", value)
+    assert quiet() is expected
+
+
+def test_quiet_unset_and_progress(monkeypatch, capsys):
+    monkeypatch.delenv("PCLAST_QUIET")
+    assert quiet() is False
+    monkeypatch.setenv("PCLAST_QUIET", "1")
+    assert list(progress(range(5), total=5, desc="x")) == [0, 1, 2, 3, 4]
+    captured = capsys.readouterr()
+    assert captured.err == ""
+    assert captured.out == ""

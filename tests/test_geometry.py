@@ -1,0 +1,149 @@
+import numpy as np
+import pytest
+
+from pclast_lite import HALLWAY, GeodesicOracle, Maze
+from pclast_lite.envs.observation import position_to_pixel
+
+OPEN = Maze(walls=[], name="open")
+GRID_ERROR = 0.02
+DOOR_LOW = 0.80 + HALLWAY.radius  # lowest y at which the mass passes the wall x = 0.25
+
+
+@pytest.fixture(scope="module")
+def open_oracle():
+    return GeodesicOracle(OPEN)
+
+
+@pytest.fixture(scope="module")
+def hallway_oracle():
+    return GeodesicOracle(HALLWAY)
+
+
+def test_open_geodesic_is_euclidean(open_oracle):
+    rng = np.random.default_rng(0)
+    a, b = OPEN.sample_free(rng, 300), OPEN.sample_free(rng, 300)
+    distance = open_oracle.distance(a, b)
+    assert distance.shape == (300,)
+    np.testing.assert_allclose(distance, np.linalg.norm(a - b, axis=1), atol=GRID_ERROR)
+
+
+# Exact geodesic (0.1, 0.5) -> (0.3, 0.5) in HALLWAY, computed by hand: tangent from the start to
+# the wall's end cap (circle at (0.25, 0.8), radius 0.009), arc over the top, tangent to the goal.
+EXACT_DETOUR = 0.66242
+
+
+def _detour(hallway_oracle):
+    door = np.array([0.25, DOOR_LOW])
+    bound = np.linalg.norm(np.array([0.1, 0.5]) - door) + np.linalg.norm(door - [0.3, 0.5])
+    distance = hallway_oracle.distance(np.array([[0.1, 0.5]]), np.array([[0.3, 0.5]]))[0]
+    return bound, distance
+
+
+def test_hallway_detour_through_door(hallway_oracle):
+    bound, distance = _detour(hallway_oracle)
+    assert distance > 3 * 0.2
+    assert distance >= bound - GRID_ERROR
+
+
+def test_hallway_detour_not_much_longer_than_exact(hallway_oracle):
+    bound, distance = _detour(hallway_oracle)
+    assert distance <= bound + 0.05
+    assert distance == pytest.approx(EXACT_DETOUR, abs=GRID_ERROR)
+
+
+def test_open_distance_field_is_euclidean(open_oracle):
+    source = np.array([0.105, 0.105])
+    field = open_oracle.distance_field(source)
+    target = np.array([0.905, 0.505])  # cell centre at row 49, col 90
+    assert field[49, 90] == pytest.approx(np.linalg.norm(target - source), abs=GRID_ERROR)
+
+
+def test_hallway_straight_line_where_clear(hallway_oracle):
+    a, b = np.array([[0.05, 0.1]]), np.array([[0.2, 0.9]])
+    np.testing.assert_allclose(hallway_oracle.distance(a, b), np.linalg.norm(a - b, axis=1))
+    # the second door (x = 0.5, y in (0.2, 0.3)) is a short detour
+    a, b = np.array([[0.45, 0.25]]), np.array([[0.55, 0.25]])
+    np.testing.assert_allclose(hallway_oracle.distance(a, b), [0.1], atol=1e-12)
+
+
+def test_distance_symmetric(hallway_oracle):
+    rng = np.random.default_rng(1)
+    a, b = HALLWAY.sample_free(rng, 200), HALLWAY.sample_free(rng, 200)
+    forward, backward = hallway_oracle.distance(a, b), hallway_oracle.distance(b, a)
+    np.testing.assert_allclose(forward, backward, atol=GRID_ERROR)
+    assert np.all(forward >= np.linalg.norm(a - b, axis=1) - 1e-12)
+
+
+def test_distance_triangle_inequality(hallway_oracle):
+    rng = np.random.default_rng(2)
+    a, b, c = (HALLWAY.sample_free(rng, 100) for _ in range(3))
+    ab, bc, ac = (hallway_oracle.distance(p, q) for p, q in ((a, b), (b, c), (a, c)))
+    assert np.all(ac <= ab + bc + 2 * GRID_ERROR)
+
+
+@pytest.mark.parametrize("name", ["open", "hallway"])
+def test_distance_field(name, open_oracle, hallway_oracle):
+    oracle = {"open": open_oracle, "hallway": hallway_oracle}[name]
+    source = np.array([0.1, 0.5])
+    field = oracle.distance_field(source)
+    assert field.shape == (100, 100)
+    np.testing.assert_array_equal(np.isinf(field).reshape(-1), ~oracle.is_node)
+    row, col = (int(v[0]) for v in position_to_pixel(source))
+    assert field[row, col] < 0.01
+    assert np.unravel_index(np.argmin(field), field.shape) == (row, col)
+    # the field agrees with distance() at a far cell centre
+    target = np.array([[0.305, 0.505]])
+    trow, tcol = (int(v[0]) for v in position_to_pixel(target))
+    expected = oracle.distance(source[None], target)[0]
+    assert field[trow, tcol] == pytest.approx(expected, abs=GRID_ERROR)
+
+
+def test_is_node_matches_wall_radius(hallway_oracle):
+    # column of x = 0.245 (centre 0.245, 0.005 from the wall line) is not a node at y = 0.5
+    assert not hallway_oracle.is_node[49 * 100 + 24]
+    assert hallway_oracle.is_node[49 * 100 + 20]
+    assert hallway_oracle.is_node.sum() < 10000
+
+
+def test_optimal_steps_open(open_oracle):
+    a = np.array([[0.3, 0.3], [0.3, 0.3], [0.1, 0.5], [0.1, 0.1], [0.1, 0.1]])
+    b = np.array([[0.3, 0.3], [0.5, 0.45], [0.3, 0.7], [0.9, 0.1], [0.9, 0.9]])
+    steps = open_oracle.optimal_steps(a, b)
+    assert steps.dtype == np.int64
+    assert steps[:3].tolist() == [0, 1, 1]
+    assert 3 <= steps[3] <= 5
+    assert 3 <= steps[4] <= 5
+    assert open_oracle.optimal_steps(np.array([0.1, 0.1]), np.array([0.35, 0.1]))[0] == 2
+
+
+def test_optimal_steps_through_wall(hallway_oracle):
+    a, b = np.array([[0.1, 0.5]]), np.array([[0.3, 0.5]])
+    assert np.max(np.abs(a - b)) <= 0.2  # one step if the wall were not there
+    steps = hallway_oracle.optimal_steps(a, b)[0]
+    # Linf path via the door: >= 0.309 + 0.309 > 3 * 0.2, so 4 steps, up to one step of error
+    assert 3 <= steps <= 6
+    assert hallway_oracle.optimal_steps(a, a)[0] == 0
+    assert hallway_oracle.optimal_steps(a, np.array([[0.2, 0.6]]))[0] == 1
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [np.array([0.5]), np.array([[0.1, 0.2, 0.3]]), np.zeros((2, 2, 2)), np.array([0.25, 0.5])],
+)
+def test_bad_points_raise(hallway_oracle, bad):
+    good = np.array([0.1, 0.5])
+    with pytest.raises(ValueError):
+        hallway_oracle.distance(bad, good)
+    with pytest.raises(ValueError):
+        hallway_oracle.distance(good, bad)
+    with pytest.raises(ValueError):
+        hallway_oracle.optimal_steps(bad, good)
+    with pytest.raises(ValueError):
+        hallway_oracle.distance_field(bad)
+
+
+def test_mismatched_shapes_raise(open_oracle):
+    with pytest.raises(ValueError, match="same shape"):
+        open_oracle.distance(np.array([[0.1, 0.5], [0.2, 0.5]]), np.array([[0.3, 0.5]]))
+    with pytest.raises(ValueError, match="same shape"):
+        open_oracle.optimal_steps(np.array([[0.1, 0.5], [0.2, 0.5]]), np.array([[0.3, 0.5]]))

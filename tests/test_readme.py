@@ -1,0 +1,17 @@
+"""The README's "Using pclast_lite" example must run as written."""
+
+import re
+from pathlib import Path
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def test_readme_usage_example_runs(tmp_cache):
+    text = README.read_text()
+    section = text[text.index("## Using pclast_lite") :]
+    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.DOTALL)
+    assert blocks, "the README has no python example under 'Using pclast_lite'"
+    namespace: dict = {}
+    exec(compile(blocks[0], str(README), "exec"), namespace)
+    assert 0.99 <= namespace["ds"].coverage() <= 1.0
+    assert namespace["images"].shape == (512, 1, 100, 100)

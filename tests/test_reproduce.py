@@ -1,0 +1,64 @@
+import os
+
+import nbformat
+import pytest
+
+from pclast_lite import reproduce
+
+
+def _write_notebook(path, cells):
+    notebook = nbformat.v4.new_notebook()
+    notebook.cells = [nbformat.v4.new_code_cell(source) for source in cells]
+    nbformat.write(notebook, path)
+
+
+def _stdout(cell):
+    return "".join(o.get("text", "") for o in cell.outputs if o.get("output_type") == "stream")
+
+
+def test_reproduce_runs_notebook_in_profile(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("PCLAST_PROFILE", "full")
+    monkeypatch.delenv("PCLAST_QUIET")
+    path = tmp_path / "00_tiny.ipynb"
+    _write_notebook(
+        path,
+        [
+            "import os; print(os.environ['PCLAST_PROFILE'])",
+            "print(os.environ['PCLAST_QUIET'], os.getcwd())",
+        ],
+    )
+    assert reproduce.main(["--profile", "quick", "--notebooks", str(tmp_path)]) == 0
+    notebook = nbformat.read(path, as_version=4)
+    assert _stdout(notebook.cells[0]).strip() == "quick"
+    quiet, cwd = _stdout(notebook.cells[1]).split()
+    assert quiet == "1"
+    assert os.path.samefile(cwd, tmp_path)
+    record = notebook.metadata["pclast_lite"]
+    assert {"profile", "seconds", "date", "versions"} <= set(record)
+    assert record["profile"] == "quick"
+    assert record["seconds"] >= 0
+    assert "numpy" in record["versions"]
+    # the caller's environment is restored
+    assert os.environ["PCLAST_PROFILE"] == "full"
+    assert "PCLAST_QUIET" not in os.environ
+    assert "00_tiny.ipynb" in capsys.readouterr().out
+
+
+def test_find_notebooks(tmp_path):
+    for name in ("01_b.ipynb", "00_a.ipynb", "notes.ipynb", "2_c.ipynb", "03_d.txt"):
+        (tmp_path / name).write_text("{}")
+    assert [p.name for p in reproduce.find_notebooks(tmp_path)] == ["00_a.ipynb", "01_b.ipynb"]
+    assert [p.name for p in reproduce.find_notebooks(tmp_path, ["1"])] == ["01_b.ipynb"]
+    with pytest.raises(ValueError, match="07"):
+        reproduce.find_notebooks(tmp_path, ["00", "07"])
+
+
+def test_main_unknown_only_raises(tmp_path):
+    _write_notebook(tmp_path / "00_tiny.ipynb", ["print(1)"])
+    with pytest.raises(ValueError, match="42"):
+        reproduce.main(["--profile", "quick", "--notebooks", str(tmp_path), "--only", "42"])
+
+
+def test_run_notebook_bad_profile(tmp_path):
+    with pytest.raises(ValueError, match="profile"):
+        reproduce.run_notebook(tmp_path / "00_x.ipynb", "medium", timeout=10)
