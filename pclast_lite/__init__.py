@@ -6,7 +6,14 @@ Importing the package registers the maze environments with Gymnasium (see
 "Using pclast_lite".
 """
 
-from pclast_lite.config import PROFILES, DataConfig, current_profile
+from pclast_lite.config import (
+    PROFILES,
+    DataConfig,
+    ModelConfig,
+    ProbeConfig,
+    TrainConfig,
+    current_profile,
+)
 from pclast_lite.data import TransitionDataset, collect, get_dataset, load, save
 from pclast_lite.envs import (
     ENV_IDS,
@@ -24,7 +31,9 @@ from pclast_lite.envs import (
     render_observations,
 )
 from pclast_lite.geometry import GeodesicOracle
+from pclast_lite.metrics import kmeans
 from pclast_lite.seeding import seed_everything
+from pclast_lite.training import PclastModel, TrainResult, get_model
 
 __version__ = "0.1.0"
 
@@ -40,12 +49,19 @@ __all__ = [
     "DataConfig",
     "GeodesicOracle",
     "Maze",
+    "ModelConfig",
+    "PclastModel",
     "PointMazeEnv",
+    "ProbeConfig",
+    "TrainConfig",
+    "TrainResult",
     "TransitionDataset",
     "collect",
     "current_profile",
     "get_dataset",
     "get_maze",
+    "get_model",
+    "kmeans",
     "load",
     "position_to_index",
     "position_to_pixel",

@@ -30,8 +30,16 @@ def _resolve(profile: str | None) -> str:
     return profile
 
 
+class _Config:
+    """Shared behaviour of the stage configurations."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a JSON-ready dict."""
+        return asdict(self)  # type: ignore[call-overload]
+
+
 @dataclass(frozen=True)
-class DataConfig:
+class DataConfig(_Config):
     """How the offline dataset of random-policy transitions is collected (paper §4.1)."""
 
     num_transitions: int
@@ -50,9 +58,115 @@ class DataConfig:
         sizes = {"full": 500_000, "quick": 100_000}
         return cls(num_transitions=sizes[_resolve(profile)])
 
-    def to_dict(self) -> dict[str, Any]:
-        """The fields as a JSON-ready dict."""
-        return asdict(self)
+
+@dataclass(frozen=True)
+class ModelConfig(_Config):
+    """Architecture and loss weights of φ, f_AC, ψ, δ and the probe (paper Appendix)."""
+
+    encoder: str = "compact"
+    """``compact`` (linear first layer; fast on CPU) or ``mixer`` (the paper's MLP-Mixer)."""
+
+    latent_dim: int = 256
+    """Size of the latent state ŝ = φ(x)."""
+
+    k_max: int = 10
+    """Largest look-ahead k of the multi-step inverse model; k ~ U(1, k_max) (paper eq. 2)."""
+
+    k_embedding: int = 45
+    """Size of the embedding of k fed to f_AC."""
+
+    inverse_hidden: int = 256
+    """Width of f_AC's first layer and residual unit."""
+
+    action_bins: int = 20
+    """Bins per action coordinate of f_AC's categorical head."""
+
+    mse_weight: float = 10.0
+    """Weight of f_AC's continuous-action squared error (paper eq. 1)."""
+
+    ce_weight: float = 0.01
+    """Weight of f_AC's categorical cross-entropy."""
+
+    map_hidden: int = 512
+    """Width of the two hidden layers of ψ."""
+
+    map_dim: int = 32
+    """Size of the PcLast state s̄ = ψ(ŝ)."""
+
+    d_m: int = 2
+    """Positives are x_{t+d} with d ~ U(1, d_m) (paper eq. 5)."""
+
+    forward_hidden: int = 512
+    """Width of the three hidden layers of δ."""
+
+    def __post_init__(self) -> None:
+        if self.encoder not in ("compact", "mixer"):
+            raise ValueError(f"encoder must be 'compact' or 'mixer'; got {self.encoder!r}")
+        for name in ("latent_dim", "k_max", "k_embedding", "inverse_hidden", "action_bins"):
+            _positive_int(name, getattr(self, name))
+        for name in ("map_hidden", "map_dim", "d_m", "forward_hidden"):
+            _positive_int(name, getattr(self, name))
+
+
+@dataclass(frozen=True)
+class TrainConfig(_Config):
+    """How φ, f_AC, ψ, δ and the probe are trained, jointly (paper Appendix)."""
+
+    steps: int
+    """Gradient steps of the joint objective."""
+
+    batch_size: int = 512
+    """Transitions per step (paper: 512)."""
+
+    lr: float = 1e-3
+    """Adam learning rate (paper: 1e-3)."""
+
+    seed: int = 0
+    """Seed of initialisation and batch sampling."""
+
+    log_every: int = 50
+    """Steps between two entries of the loss log."""
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "batch_size", "log_every"):
+            _positive_int(name, getattr(self, name))
+        _seed("seed", self.seed)
+        _positive_float("lr", self.lr)
+
+    @classmethod
+    def for_profile(cls, profile: str | None = None) -> TrainConfig:
+        """5000 steps in ``full`` (about 4 minutes per maze on 2 CPU cores), 1000 in ``quick``."""
+        steps = {"full": 5000, "quick": 1000}
+        return cls(steps=steps[_resolve(profile)])
+
+
+@dataclass(frozen=True)
+class ProbeConfig(_Config):
+    """A probe fitted after training on frozen φ, to measure what φ knows about the position."""
+
+    steps: int
+    """Adam steps, with a cosine-decaying learning rate."""
+
+    batch_size: int = 1024
+    """Latents per step."""
+
+    lr: float = 3e-3
+    """Initial learning rate."""
+
+    seed: int = 0
+    """Seed of initialisation and batch sampling."""
+
+    def __post_init__(self) -> None:
+        _positive_int("steps", self.steps)
+        _positive_int("batch_size", self.batch_size)
+        _seed("seed", self.seed)
+        _positive_float("lr", self.lr)
+
+    @classmethod
+    def for_profile(cls, profile: str | None = None) -> ProbeConfig:
+        """8000 steps in ``full`` (about 20 s), 2000 in ``quick``."""
+        steps = {"full": 8000, "quick": 2000}
+        return cls(steps=steps[_resolve(profile)])
 
 
 def _positive_int(name: str, value: Any) -> None:
@@ -63,3 +177,8 @@ def _positive_int(name: str, value: Any) -> None:
 def _seed(name: str, value: Any) -> None:
     if not isinstance(value, int) or isinstance(value, bool) or value < 0:
         raise ValueError(f"{name} must be a non-negative int; got {value!r}")
+
+
+def _positive_float(name: str, value: Any) -> None:
+    if not isinstance(value, float) or not value > 0:
+        raise ValueError(f"{name} must be a positive float; got {value!r}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import matplotlib.axes
+import matplotlib.pyplot as plt
 import numpy as np
 
 from pclast_lite.envs.maze import Maze
@@ -33,3 +34,22 @@ def show_field(
     )
     draw_walls(ax, maze)
     return image
+
+
+def show_clusters(
+    ax: matplotlib.axes.Axes,
+    maze: Maze,
+    positions: np.ndarray,
+    labels: np.ndarray,
+    max_points: int = 40_000,
+    seed: int = 0,
+) -> None:
+    """Scatter ``positions`` coloured by cluster ``labels``, with the walls drawn on top."""
+    positions = np.asarray(positions)
+    labels = np.asarray(labels)
+    if len(positions) > max_points:
+        keep = np.random.default_rng(seed).choice(len(positions), max_points, replace=False)
+        positions, labels = positions[keep], labels[keep]
+    cmap = plt.get_cmap("tab20", int(labels.max()) + 1)
+    ax.scatter(positions[:, 0], positions[:, 1], c=labels, cmap=cmap, s=1.5, linewidths=0)
+    draw_walls(ax, maze)

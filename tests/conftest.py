@@ -20,3 +20,15 @@ def tmp_output(tmp_path, monkeypatch):
     path = tmp_path / "output"
     monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(path))
     return path
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    # Tiny tensors gain nothing from threads, and on a busy 2-core machine torch's spinning
+    # worker threads make a 20-step train() ~40x slower (10 s instead of 0.25 s).
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -6,7 +6,8 @@ from pathlib import Path
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
-def test_readme_usage_example_runs(tmp_cache):
+def test_readme_usage_example_runs():
+    # The default cache on purpose: the models the notebooks trained in this run are reused.
     text = README.read_text()
     section = text[text.index("## Using pclast_lite") :]
     blocks = re.findall(r"```python\n(.*?)```", section, flags=re.DOTALL)
@@ -15,3 +16,5 @@ def test_readme_usage_example_runs(tmp_cache):
     exec(compile(blocks[0], str(README), "exec"), namespace)
     assert 0.99 <= namespace["ds"].coverage() <= 1.0
     assert namespace["images"].shape == (512, 1, 100, 100)
+    assert namespace["psi"].shape == (1000, namespace["model"].config.map_dim)
+    assert namespace["phi_img"].shape == (512, namespace["model"].config.latent_dim)

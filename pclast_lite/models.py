@@ -1,0 +1,211 @@
+"""The networks of PcLast (paper §3.2-3.4 and Appendix "Network Architecture").
+
+* encoder φ: observation image -> latent state ŝ (256-d); trained only by the inverse loss;
+* multi-step inverse model f_AC(ŝ_t, ŝ_{t+k}; k) -> a_t (paper eq. 1-2);
+* PcLast map ψ: ŝ -> s̄, with the learnable scalars α, β of the contrastive likelihood
+  (paper eq. 3-6);
+* forward model δ(ŝ_t, a_t) -> Gaussian over ŝ_{t+1} (paper §3.4);
+* probe: ŝ -> true position, to measure what φ knows (paper Appendix, "Latent Representation
+  Quality").
+
+Two encoders: :class:`CompactEncoder` (the default; a linear first layer that, on one-hot
+images, is an embedding lookup) and :class:`MixerEncoder` (the paper's 2-layer MLP-Mixer).
+"""
+
+from __future__ import annotations
+
+from itertools import pairwise
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from pclast_lite.envs.observation import GRID_SIZE
+
+IMAGE_PIXELS = GRID_SIZE * GRID_SIZE
+
+
+def _mlp(sizes: list[int], activation: type[nn.Module] = nn.LeakyReLU) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for i, (n_in, n_out) in enumerate(pairwise(sizes)):
+        layers.append(nn.Linear(n_in, n_out))
+        if i < len(sizes) - 2:
+            layers.append(activation())
+    return nn.Sequential(*layers)
+
+
+POOL_FACTORS = (1, 2, 4, 10, 20)
+"""Sum-pooling factors of :class:`CompactEncoder`: grids of 100², 50², 25², 10² and 5² cells."""
+
+
+class CompactEncoder(nn.Module):
+    """φ for CPUs: a multi-resolution linear first layer, LeakyReLU, ``Linear(hidden, latent)``.
+
+    The image is sum-pooled to grids of 100², 50², 25², 10² and 5² cells and each grid gets its
+    own linear map; the first layer is their sum. That is still one linear map of the image,
+    but neighbouring pixels share the coarse weights, so φ learns a smooth code of the
+    position in far fewer steps than with a free weight per pixel.
+
+    :meth:`forward` takes any image batch ``(B, 1, 100, 100)``. :meth:`forward_indices` takes the
+    flat pixel index of one-hot images and computes exactly the same function by row lookups,
+    which skips the 10000-wide matrix products.
+    """
+
+    def __init__(self, latent_dim: int = 256, hidden_dim: int = 256) -> None:
+        super().__init__()
+        self.tables = nn.ParameterList(
+            nn.Parameter(torch.randn((GRID_SIZE // f) ** 2, hidden_dim) * 0.05)
+            for f in POOL_FACTORS
+        )
+        self.bias = nn.Parameter(torch.zeros(hidden_dim))
+        self.rest = nn.Sequential(nn.LeakyReLU(), nn.Linear(hidden_dim, latent_dim))
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        """Encode images ``(B, 1, 100, 100)`` of any content into latents ``(B, latent)``."""
+        x = images.float().reshape(-1, GRID_SIZE, GRID_SIZE)
+        hidden = self.bias
+        for factor, table in zip(POOL_FACTORS, self.tables, strict=True):
+            side = GRID_SIZE // factor
+            pooled = x.reshape(-1, side, factor, side, factor).sum(dim=(2, 4)).flatten(1)
+            hidden = hidden + pooled @ table
+        return self.rest(hidden)
+
+    def forward_indices(self, index: torch.Tensor) -> torch.Tensor:
+        """Encode one-hot images given by their flat pixel index ``(B,)``."""
+        row, col = index // GRID_SIZE, index % GRID_SIZE
+        hidden = self.bias
+        for factor, table in zip(POOL_FACTORS, self.tables, strict=True):
+            cell = (row // factor) * (GRID_SIZE // factor) + col // factor
+            hidden = hidden + F.embedding(cell, table)
+        return self.rest(hidden)
+
+
+class _MixerBlock(nn.Module):
+    def __init__(self, tokens: int, channels: int, token_hidden: int, channel_hidden: int) -> None:
+        super().__init__()
+        self.norm1 = nn.LayerNorm(channels)
+        self.token_mlp = nn.Sequential(
+            nn.Linear(tokens, token_hidden), nn.GELU(), nn.Linear(token_hidden, tokens)
+        )
+        self.norm2 = nn.LayerNorm(channels)
+        self.channel_mlp = nn.Sequential(
+            nn.Linear(channels, channel_hidden), nn.GELU(), nn.Linear(channel_hidden, channels)
+        )
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = x + self.token_mlp(self.norm1(x).transpose(1, 2)).transpose(1, 2)
+        return x + self.channel_mlp(self.norm2(x))
+
+
+class MixerEncoder(nn.Module):
+    """The paper's φ: 2-layer MLP-Mixer (patch 10) -> BatchNorm -> GroupNorm -> 2-layer MLP."""
+
+    def __init__(self, latent_dim: int = 256, channels: int = 64, patch: int = 10) -> None:
+        super().__init__()
+        if GRID_SIZE % patch:
+            raise ValueError(f"patch must divide {GRID_SIZE}; got {patch}")
+        self.patch = patch
+        tokens = (GRID_SIZE // patch) ** 2
+        self.embed = nn.Linear(patch * patch, channels)
+        self.blocks = nn.Sequential(
+            *[_MixerBlock(tokens, channels, channels, 2 * channels) for _ in range(2)]
+        )
+        self.batch_norm = nn.BatchNorm1d(tokens)
+        self.group_norm = nn.GroupNorm(4, tokens)
+        self.head = _mlp([tokens * channels, latent_dim, latent_dim])
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        """Encode images ``(B, 1, 100, 100)`` into latents ``(B, latent)``."""
+        b, p = images.shape[0], self.patch
+        patches = images.float().reshape(b, GRID_SIZE // p, p, GRID_SIZE // p, p)
+        patches = patches.permute(0, 1, 3, 2, 4).reshape(b, -1, p * p)
+        x = self.blocks(self.embed(patches))
+        x = self.group_norm(self.batch_norm(x))
+        return self.head(x.flatten(1))
+
+
+class InverseModel(nn.Module):
+    """Multi-step inverse model f_AC(ŝ_t, ŝ_{t+k}; k) (paper eq. 1; Appendix architecture).
+
+    ``k`` is embedded (size 45) and concatenated with both latents; a first linear layer (256)
+    feeds a 2-layer residual unit with GELU; two heads give the continuous action and, per
+    action coordinate, logits over ``bins`` equal bins of ``[-max_action, max_action]``.
+    """
+
+    def __init__(
+        self,
+        latent_dim: int = 256,
+        k_max: int = 10,
+        k_embedding: int = 45,
+        hidden_dim: int = 256,
+        bins: int = 20,
+    ) -> None:
+        super().__init__()
+        self.bins = bins
+        self.k_embedding = nn.Embedding(k_max + 1, k_embedding)
+        self.input = nn.Linear(2 * latent_dim + k_embedding, hidden_dim)
+        self.residual = nn.Sequential(
+            nn.Linear(hidden_dim, hidden_dim), nn.GELU(), nn.Linear(hidden_dim, hidden_dim)
+        )
+        self.action_head = nn.Linear(hidden_dim, 2)
+        self.bin_head = nn.Linear(hidden_dim, 2 * bins)
+
+    def forward(
+        self, s_t: torch.Tensor, s_tk: torch.Tensor, k: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Predicted action ``(B, 2)`` and bin logits ``(B, 2, bins)``."""
+        h = F.gelu(self.input(torch.cat([s_t, s_tk, self.k_embedding(k)], dim=1)))
+        h = F.gelu(h + self.residual(h))
+        return self.action_head(h), self.bin_head(h).view(-1, 2, self.bins)
+
+
+class PclastMap(nn.Module):
+    """The PcLast map ψ: a 3-layer MLP with LeakyReLU, hidden 512 (paper Appendix).
+
+    Also holds α and β of the contrastive likelihood
+    P(y = 1 | ŝ_A, ŝ_B) = σ(e^α − e^β ‖ψ(ŝ_A) − ψ(ŝ_B)‖²) (paper eq. 3-4).
+    """
+
+    def __init__(self, latent_dim: int = 256, hidden_dim: int = 512, out_dim: int = 32) -> None:
+        super().__init__()
+        self.net = _mlp([latent_dim, hidden_dim, hidden_dim, out_dim])
+        self.alpha = nn.Parameter(torch.zeros(()))
+        self.beta = nn.Parameter(torch.zeros(()))
+
+    def forward(self, s: torch.Tensor) -> torch.Tensor:
+        """Map latents ``(B, latent)`` to PcLast states ``(B, out_dim)``."""
+        return self.net(s)
+
+    def logit(self, m_a: torch.Tensor, m_b: torch.Tensor) -> torch.Tensor:
+        """The logit e^α − e^β ‖s̄_A − s̄_B‖² of "B is reachable from A" for mapped s̄ = ψ(ŝ)."""
+        squared = (m_a - m_b).pow(2).sum(dim=1)
+        return self.alpha.exp() - self.beta.exp() * squared
+
+
+class ForwardModel(nn.Module):
+    """Latent forward model δ(ŝ_t, a_t): a 4-layer MLP, hidden 512, Gaussian output (§3.4).
+
+    The mean is predicted as ŝ_t + Δ, because a step moves the state a little and a residual
+    keeps long rollouts stable; the log standard deviation is clamped to ``[-6, 2]``.
+    """
+
+    def __init__(self, latent_dim: int = 256, hidden_dim: int = 512) -> None:
+        super().__init__()
+        self.net = _mlp([latent_dim + 2, hidden_dim, hidden_dim, hidden_dim, 2 * latent_dim])
+
+    def forward(self, s: torch.Tensor, a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Mean and log standard deviation of ŝ_{t+1}, each ``(B, latent)``."""
+        delta, log_std = self.net(torch.cat([s, a], dim=1)).chunk(2, dim=1)
+        return s + delta, log_std.clamp(-6.0, 2.0)
+
+
+class Probe(nn.Module):
+    """A 2-layer MLP regressing the true position from φ, trained on detached latents."""
+
+    def __init__(self, latent_dim: int = 256, hidden_dim: int = 256) -> None:
+        super().__init__()
+        self.net = _mlp([latent_dim, hidden_dim, 2])
+
+    def forward(self, s: torch.Tensor) -> torch.Tensor:
+        """Predicted positions ``(B, 2)``."""
+        return self.net(s)
