@@ -13,8 +13,11 @@ The free space is discretised on the observation grid (100x100 cells of side 0.0
   without crossing a wall's centre line.
 
 The geodesic distance between two positions is their straight-line distance when the straight
-move is clear, else link + Dijkstra distance between anchors + link: at most about 1.3 % plus
-one cell (0.01) longer than the true shortest path. :meth:`GeodesicOracle.optimal_steps` counts
+move is clear, else link + Dijkstra distance between anchors + link. In open space the grid
+error is at most 1.3 %; around the end of a wall paths must pass through cell centres that keep
+clear of the rounded wall end, which adds about 0.02 per wall end passed (measured by hand:
+Hallway (0.2, 0.5) → (0.3, 0.5) is 0.634 long, the oracle says 0.657; Rooms (0.3, 0.38) →
+(0.3, 0.42) is 0.230, the oracle says 0.249). :meth:`GeodesicOracle.optimal_steps` counts
 the fewest environment steps (each a straight, clear move of at most 0.2 per coordinate),
 by breadth-first search over node centres; it is exact up to one step.
 """

@@ -108,6 +108,8 @@ def sample_pairs(
     ``radius`` in straight line whose straight segment crosses a wall."""
     if not across_wall:
         return maze.sample_free(rng, n), maze.sample_free(rng, n)
+    if len(maze.interior_segments) == 0:
+        raise ValueError(f"maze {maze.name!r} has no interior walls, so no pair crosses one")
     found_a, found_b = np.empty((0, 2)), np.empty((0, 2))
     while len(found_a) < n:
         a = maze.sample_free(rng, 4 * n)

@@ -7,8 +7,8 @@ Every step draws one batch of time indices t from the walk and uses it for all f
   plus ``0.01 ·`` cross-entropy of the binned action. The only loss whose gradient reaches φ.
 * contrastive map (paper eq. 3-6): positive ``x_{t+d}``, ``d ~ U(1, d_m)``, negative ``x_r``
   with ``r`` uniform over the walk; ψ sees ``φ(·).detach()``.
-* forward model (§3.4): Gaussian negative log-likelihood of ``φ(x_{t+1}).detach()`` under
-  ``δ(φ(x_t).detach(), a_t)``.
+* forward model (§3.4 and Appendix): Gaussian negative log-likelihood of
+  ``φ(x_{t+1}).detach()`` under ``δ(φ(x_t).detach(), a_t)``.
 * probe: squared error of the true position from ``φ(x_t).detach()``.
 
 Checkpoints are one ``.pt`` file holding only tensors and a JSON string (loaded with
@@ -169,7 +169,11 @@ def contrastive_loss(
 def forward_loss(
     delta: ForwardModel, s_t: torch.Tensor, a_t: torch.Tensor, s_next: torch.Tensor
 ) -> tuple[torch.Tensor, dict[str, float]]:
-    """§3.4: Gaussian negative log-likelihood of ŝ_{t+1} under δ(ŝ_t, a_t) (constant dropped)."""
+    """Gaussian negative log-likelihood of ŝ_{t+1} under δ(ŝ_t, a_t), constant dropped.
+
+    §3.4 writes the squared error; the Appendix says δ "outputs a Gaussian distribution", whose
+    likelihood is this (with unit variance it reduces to §3.4's loss).
+    """
     mean, log_std = delta(s_t, a_t)
     nll = (0.5 * ((s_next - mean) / log_std.exp()).pow(2) + log_std).sum(dim=1).mean()
     return nll, {
@@ -196,13 +200,17 @@ class Batch:
 def sample_batch(
     n_transitions: int, config: ModelConfig, batch_size: int, rng: np.random.Generator
 ) -> Batch:
-    """Draw t ~ U(0, n − K_max), k ~ U(1, K_max), d ~ U(1, d_m), r ~ U(0, n) (paper eq. 2, 6)."""
-    if n_transitions <= config.k_max:
+    """Draw t ~ U(0, n − H), k ~ U(1, K_max), d ~ U(1, d_m), r ~ U(0, n) (paper eq. 2, 6).
+
+    ``H = max(K_max, d_m)`` keeps both x_{t+k} and x_{t+d} inside the walk.
+    """
+    horizon = max(config.k_max, config.d_m)
+    if n_transitions <= horizon:
         raise ValueError(
-            f"the walk ({n_transitions} steps) must be longer than k_max={config.k_max}"
+            f"the walk ({n_transitions} steps) must be longer than max(k_max, d_m)={horizon}"
         )
     return Batch(
-        t=rng.integers(0, n_transitions - config.k_max + 1, size=batch_size),
+        t=rng.integers(0, n_transitions - horizon + 1, size=batch_size),
         k=rng.integers(1, config.k_max + 1, size=batch_size),
         d=rng.integers(1, config.d_m + 1, size=batch_size),
         r=rng.integers(0, n_transitions + 1, size=batch_size),
