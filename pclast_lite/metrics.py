@@ -39,8 +39,8 @@ def kmeans(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Cluster ``features`` ``(n, d)`` into ``k`` groups; returns labels ``(n,)`` and centres.
 
-    k-means is fitted on at most ``fit_size`` rows drawn at random (the clusters of 500K
-    points and of 50K of them agree closely, at a tenth of the cost) and then assigns every row.
+    k-means is fitted on at most ``fit_size`` rows drawn at random, to bound its cost on 500K
+    points, and then assigns every row to its nearest centre.
     """
     features = np.asarray(features, dtype=np.float64)
     if features.ndim != 2 or len(features) < k:

@@ -50,6 +50,11 @@ SCHEMA_VERSION = 1
 """Version of the checkpoint layout; :func:`load_model` refuses any other."""
 
 
+def _float32(array: np.ndarray) -> torch.Tensor:
+    # Latents from NumPy or scikit-learn (k-means centres) are often float64; the nets are not.
+    return torch.as_tensor(np.asarray(array, dtype=np.float32), device=DEVICE)
+
+
 class PclastModel(nn.Module):
     """φ, f_AC, ψ, δ and the probe for one maze, with NumPy conveniences for analysis.
 
@@ -105,22 +110,17 @@ class PclastModel(nn.Module):
 
     def map_latents(self, latents: np.ndarray) -> np.ndarray:
         """ψ of latents ``(n, latent_dim)``: PcLast states ``(n, map_dim)``."""
-        return self._batched(lambda s: self.map(torch.as_tensor(s, device=DEVICE)), latents)
+        return self._batched(lambda s: self.map(_float32(s)), latents)
 
     def predict(self, latents: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Mean of δ's prediction of the next latent, ``(n, latent_dim)``."""
         return self._batched(
-            lambda s, a: self.forward_model(
-                torch.as_tensor(s, device=DEVICE),
-                torch.as_tensor(a, device=DEVICE, dtype=torch.float32),
-            )[0],
-            latents,
-            actions,
+            lambda s, a: self.forward_model(_float32(s), _float32(a))[0], latents, actions
         )
 
     def probe_positions(self, latents: np.ndarray) -> np.ndarray:
         """The probe's estimate of the true position from latents, ``(n, 2)``."""
-        return self._batched(lambda s: self.probe(torch.as_tensor(s, device=DEVICE)), latents)
+        return self._batched(lambda s: self.probe(_float32(s)), latents)
 
 
 # ---------------------------------------------------------------------------------------------

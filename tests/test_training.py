@@ -637,3 +637,12 @@ def test_get_model_key_covers_model_config(tmp_cache):
     b = training.get_model("hallway", _config(map_dim=5), config, CACHE_DATA)
     assert len(list((tmp_cache / "models").glob("*.pt"))) == 2
     assert a.model.config.map_dim == 3 and b.model.config.map_dim == 5
+
+
+def test_numpy_conveniences_accept_float64_latents():
+    # k-means centres and other scikit-learn outputs are float64
+    model = PclastModel(SMALL)
+    phi = model.encode_positions(np.array([[0.1, 0.1], [0.9, 0.9]])).astype(np.float64)
+    assert model.map_latents(phi).shape == (2, SMALL.map_dim)
+    assert model.predict(phi, np.zeros((2, 2))).shape == (2, SMALL.latent_dim)
+    assert model.probe_positions(phi).shape == (2, 2)
