@@ -90,6 +90,30 @@ def segment_clearance(p: np.ndarray, q: np.ndarray, walls: np.ndarray) -> np.nda
     return np.where(hits, 0.0, np.min(dist, axis=1))
 
 
+def offset_pairs(dr: int, dc: int, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Flat indices of every pair (cell, cell + (dr, dc)) with both cells inside the grid and in
+    the boolean mask ``cells`` ``(10000,)``."""
+    rows, cols = np.divmod(np.arange(GRID_SIZE * GRID_SIZE), GRID_SIZE)
+    r2, c2 = rows + dr, cols + dc
+    inside = (r2 >= 0) & (r2 < GRID_SIZE) & (c2 >= 0) & (c2 < GRID_SIZE)
+    src = np.flatnonzero(inside & cells)
+    dst = r2[src] * GRID_SIZE + c2[src]
+    keep = cells[dst]
+    return src[keep], dst[keep]
+
+
+def symmetric_graph(src: np.ndarray, dst: np.ndarray, weight: np.ndarray) -> csr_matrix:
+    """The undirected grid graph with an edge ``src[i] – dst[i]`` of ``weight[i]`` each way."""
+    n = GRID_SIZE * GRID_SIZE
+    return csr_matrix(
+        (
+            np.concatenate([weight, weight]),
+            (np.concatenate([src, dst]), np.concatenate([dst, src])),
+        ),
+        shape=(n, n),
+    )
+
+
 class GeodesicOracle:
     """Shortest free-space distances and step counts in one maze; see the module docstring."""
 
@@ -106,13 +130,7 @@ class GeodesicOracle:
         """Sparse weighted adjacency of the 32-direction grid (CSR, 10000x10000)."""
 
     def _offset_pairs(self, dr: int, dc: int) -> tuple[np.ndarray, np.ndarray]:
-        rows, cols = np.divmod(np.arange(GRID_SIZE * GRID_SIZE), GRID_SIZE)
-        r2, c2 = rows + dr, cols + dc
-        inside = (r2 >= 0) & (r2 < GRID_SIZE) & (c2 >= 0) & (c2 < GRID_SIZE)
-        src = np.flatnonzero(inside & self.is_node)
-        dst = r2[src] * GRID_SIZE + c2[src]
-        keep = self.is_node[dst]
-        return src[keep], dst[keep]
+        return offset_pairs(dr, dc, self.is_node)
 
     def _clear(self, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
         p, q = self.centres[src], self.centres[dst]
@@ -129,16 +147,6 @@ class GeodesicOracle:
         clear[near] = segment_clearance(p[near], q[near], walls) > r
         return clear
 
-    def _symmetric(self, src: np.ndarray, dst: np.ndarray, weight: np.ndarray) -> csr_matrix:
-        n = GRID_SIZE * GRID_SIZE
-        return csr_matrix(
-            (
-                np.concatenate([weight, weight]),
-                (np.concatenate([src, dst]), np.concatenate([dst, src])),
-            ),
-            shape=(n, n),
-        )
-
     def _grid_graph(self) -> csr_matrix:
         srcs, dsts = [], []
         for dr, dc in _GRID_OFFSETS:
@@ -148,7 +156,7 @@ class GeodesicOracle:
             dsts.append(dst[keep])
         src, dst = np.concatenate(srcs), np.concatenate(dsts)
         weight = np.linalg.norm(self.centres[src] - self.centres[dst], axis=1)
-        return self._symmetric(src, dst, weight)
+        return symmetric_graph(src, dst, weight)
 
     @cached_property
     def step_graph(self) -> csr_matrix:
@@ -164,7 +172,7 @@ class GeodesicOracle:
                 srcs.append(src[keep])
                 dsts.append(dst[keep])
         src, dst = np.concatenate(srcs), np.concatenate(dsts)
-        return self._symmetric(src, dst, np.ones(len(src)))
+        return symmetric_graph(src, dst, np.ones(len(src)))
 
     def _check_points(self, points: np.ndarray, what: str) -> np.ndarray:
         pts = np.asarray(points, dtype=np.float64)

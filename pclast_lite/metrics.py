@@ -27,7 +27,12 @@ from pclast_lite.config import ProbeConfig
 from pclast_lite.device import DEVICE
 from pclast_lite.envs.maze import Maze
 from pclast_lite.envs.observation import GRID_SIZE, pixel_center, position_to_index
-from pclast_lite.geometry import GeodesicOracle, segments_intersect
+from pclast_lite.geometry import (
+    GeodesicOracle,
+    offset_pairs,
+    segments_intersect,
+    symmetric_graph,
+)
 from pclast_lite.models import Probe
 
 PIXEL = 1.0 / GRID_SIZE
@@ -55,22 +60,16 @@ def kmeans(
 def cell_adjacency(maze: Maze) -> csr_matrix:
     """8-neighbour pairs of observation cells whose centres are not separated by a wall."""
     n = GRID_SIZE * GRID_SIZE
-    rows, cols = np.divmod(np.arange(n), GRID_SIZE)
-    centres = pixel_center(rows, cols)
+    centres = pixel_center(*np.divmod(np.arange(n), GRID_SIZE))
+    every_cell = np.ones(n, dtype=bool)
     src_all, dst_all = [], []
     for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        r2, c2 = rows + dr, cols + dc
-        inside = (r2 >= 0) & (r2 < GRID_SIZE) & (c2 >= 0) & (c2 < GRID_SIZE)
-        src = np.flatnonzero(inside)
-        dst = r2[src] * GRID_SIZE + c2[src]
+        src, dst = offset_pairs(dr, dc, every_cell)
         keep = ~segments_intersect(centres[src], centres[dst], maze.interior_segments)
         src_all.append(src[keep])
         dst_all.append(dst[keep])
     src, dst = np.concatenate(src_all), np.concatenate(dst_all)
-    ones = np.ones(2 * len(src))
-    return csr_matrix(
-        (ones, (np.concatenate([src, dst]), np.concatenate([dst, src]))), shape=(n, n)
-    )
+    return symmetric_graph(src, dst, np.ones(len(src)))
 
 
 def fragmentation(maze: Maze, positions: np.ndarray, labels: np.ndarray) -> dict[str, object]:
