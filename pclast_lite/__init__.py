@@ -8,8 +8,11 @@ Importing the package registers the maze environments with Gymnasium (see
 
 from pclast_lite.config import (
     PROFILES,
+    AbstractionConfig,
     DataConfig,
+    EvalConfig,
     ModelConfig,
+    PlannerConfig,
     ProbeConfig,
     TrainConfig,
     current_profile,
@@ -30,8 +33,11 @@ from pclast_lite.envs import (
     position_to_pixel,
     render_observations,
 )
+from pclast_lite.evaluation import evaluate, evaluation_set, planning_model
 from pclast_lite.geometry import GeodesicOracle
+from pclast_lite.hierarchy import build_hierarchy, mapped_walk
 from pclast_lite.metrics import kmeans
+from pclast_lite.planner import Planner
 from pclast_lite.seeding import seed_everything
 from pclast_lite.training import PclastModel, TrainResult, get_model
 
@@ -46,23 +52,32 @@ __all__ = [
     "ROOMS",
     "SPIRAL",
     "SUCCESS_DISTANCE",
+    "AbstractionConfig",
     "DataConfig",
+    "EvalConfig",
     "GeodesicOracle",
     "Maze",
     "ModelConfig",
     "PclastModel",
+    "Planner",
+    "PlannerConfig",
     "PointMazeEnv",
     "ProbeConfig",
     "TrainConfig",
     "TrainResult",
     "TransitionDataset",
+    "build_hierarchy",
     "collect",
     "current_profile",
+    "evaluate",
+    "evaluation_set",
     "get_dataset",
     "get_maze",
     "get_model",
     "kmeans",
     "load",
+    "mapped_walk",
+    "planning_model",
     "position_to_index",
     "position_to_pixel",
     "render_observations",

@@ -169,6 +169,126 @@ class ProbeConfig(_Config):
         return cls(steps=steps[_resolve(profile)])
 
 
+@dataclass(frozen=True)
+class AbstractionConfig(_Config):
+    """The abstraction levels of the n-level planner (paper §4.4, Appendix)."""
+
+    clusters: tuple[int, ...] = (32, 16, 8, 4)
+    """k of each level, finest first: level i + 2 of the paper has ``clusters[i]`` clusters."""
+
+    nucleus: float = 0.9
+    """Share of a cluster's outgoing transitions its kept edges must reach (paper: 0.9)."""
+
+    seed: int = 0
+    """Seed of k-means."""
+
+    def __post_init__(self) -> None:
+        if not self.clusters or any(not isinstance(k, int) or k < 2 for k in self.clusters):
+            raise ValueError(f"clusters must be ints >= 2; got {self.clusters!r}")
+        if list(self.clusters) != sorted(set(self.clusters), reverse=True):
+            raise ValueError(
+                f"clusters must be strictly decreasing (finest first); got {self.clusters}"
+            )
+        if not 0.0 < self.nucleus <= 1.0:
+            raise ValueError(f"nucleus must be in (0, 1]; got {self.nucleus!r}")
+        _seed("seed", self.seed)
+
+
+SOLVER_NAMES = ("cem", "adam")
+"""The accepted values of :attr:`PlannerConfig.solver`."""
+
+
+@dataclass(frozen=True)
+class PlannerConfig(_Config):
+    """The low-level planner: a receding-horizon solve of paper problem (app_traj_opt)."""
+
+    solver: str = "cem"
+    """``cem`` (paper Algorithm 3) or ``adam`` (gradient descent, the Appendix's comparison)."""
+
+    horizon: int = 2
+    """Planning horizon T: actions per solve (notebook 04 measures 1, 2 and 4)."""
+
+    iterations: int = 3
+    """CEM refits per solve (N of Algorithm 3)."""
+
+    samples: int = 100
+    """Action sequences sampled per CEM iteration (M)."""
+
+    elites: int = 10
+    """Cheapest sequences a CEM refit uses (K); at least 2 for a standard deviation."""
+
+    init_std: float = 0.2
+    """Standard deviation of the first CEM iteration, in action units (the box is ±0.2)."""
+
+    sample_output: bool = True
+    """Draw CEM's output from its final Gaussian (paper Algorithm 3) instead of taking the mean."""
+
+    adam_steps: int = 30
+    """Gradient steps per Adam solve."""
+
+    adam_lr: float = 0.1
+    """Adam's learning rate on the unsquashed actions u, where a = 0.2·tanh(u)."""
+
+    def __post_init__(self) -> None:
+        if self.solver not in SOLVER_NAMES:
+            raise ValueError(f"solver must be one of {SOLVER_NAMES}; got {self.solver!r}")
+        for name in ("horizon", "iterations", "samples", "adam_steps"):
+            _positive_int(name, getattr(self, name))
+        if not isinstance(self.elites, int) or not 2 <= self.elites <= self.samples:
+            raise ValueError(
+                f"elites must be an int in [2, samples={self.samples}]; got {self.elites!r}"
+            )
+        _positive_float("init_std", self.init_std)
+        _positive_float("adam_lr", self.adam_lr)
+
+
+@dataclass(frozen=True)
+class EvalConfig(_Config):
+    """The planning harness: evaluation pairs, step budget and training seeds."""
+
+    pairs: int
+    """Start/goal pairs per maze, drawn uniformly from free space (paper: 100)."""
+
+    training_seeds: tuple[int, ...]
+    """Seeds of the trained models a result averages over (paper: 5; the full profile: 3)."""
+
+    mazes: tuple[str, ...] = ("hallway", "rooms", "spiral")
+    """Mazes the planning notebooks evaluate."""
+
+    pair_seed: int = 2024
+    """Seed of the evaluation pairs; the same pairs serve every planner and model."""
+
+    budget_factor: float = 2.0
+    """An episode may take ``ceil(budget_factor · optimal) + budget_extra`` steps."""
+
+    budget_extra: int = 10
+    """Added to the scaled optimum, so that short trips still leave room to correct."""
+
+    def __post_init__(self) -> None:
+        _positive_int("pairs", self.pairs)
+        if not self.training_seeds:
+            raise ValueError("training_seeds must name at least one seed")
+        for seed in self.training_seeds:
+            _seed("training_seeds entry", seed)
+        if not self.mazes or not all(isinstance(m, str) for m in self.mazes):
+            raise ValueError(f"mazes must name at least one maze; got {self.mazes!r}")
+        _seed("pair_seed", self.pair_seed)
+        if not isinstance(self.budget_factor, float) or self.budget_factor < 1.0:
+            raise ValueError(f"budget_factor must be a float >= 1; got {self.budget_factor!r}")
+        if not isinstance(self.budget_extra, int) or self.budget_extra < 0:
+            raise ValueError(f"budget_extra must be a non-negative int; got {self.budget_extra!r}")
+
+    @classmethod
+    def for_profile(cls, profile: str | None = None) -> EvalConfig:
+        """``full``: 100 pairs, 3 training seeds, 3 mazes; ``quick``: 50 pairs, 1 seed, Hallway.
+
+        The paper averages over 5 seeds; 3 fit this machine's budget (README, "Deviations").
+        """
+        if _resolve(profile) == "full":
+            return cls(pairs=100, training_seeds=(0, 1, 2))
+        return cls(pairs=50, training_seeds=(0,), mazes=("hallway",))
+
+
 def _positive_int(name: str, value: Any) -> None:
     if not isinstance(value, int) or isinstance(value, bool) or value < 1:
         raise ValueError(f"{name} must be a positive int; got {value!r}")

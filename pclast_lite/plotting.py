@@ -53,3 +53,43 @@ def show_clusters(
     cmap = plt.get_cmap("tab20", int(labels.max()) + 1)
     ax.scatter(positions[:, 0], positions[:, 1], c=labels, cmap=cmap, s=1.5, linewidths=0)
     draw_walls(ax, maze)
+
+
+def show_graph(
+    ax: matplotlib.axes.Axes,
+    maze: Maze,
+    node_xy: np.ndarray,
+    edges: list[tuple[int, int]],
+    path: list[int] | None = None,
+    color: str = "tab:blue",
+) -> None:
+    """Draw an abstract graph at ``node_xy`` ``(k, 2)`` over the maze; ``path`` in red on top.
+
+    ``node_xy`` places each cluster for the eye only (for instance the mean true position of
+    its members); the planner never sees it.
+    """
+    draw_walls(ax, maze, color="0.3")
+    for i, j in edges:
+        ax.plot(*node_xy[[i, j]].T, color=color, linewidth=0.8, alpha=0.6, zorder=2)
+    ax.scatter(*node_xy.T, s=18, color=color, zorder=3)
+    if path:
+        ax.plot(*node_xy[path].T, color="tab:red", linewidth=2.2, zorder=4)
+        ax.scatter(*node_xy[path].T, s=30, color="tab:red", zorder=5)
+
+
+def show_paths(
+    ax: matplotlib.axes.Axes,
+    maze: Maze,
+    paths: dict[str, tuple[np.ndarray, str]],
+    start: np.ndarray,
+    goal: np.ndarray,
+) -> None:
+    """Executed trajectories ``{label: (positions (T, 2), colour)}`` from ``start`` to ``goal``."""
+    draw_walls(ax, maze)
+    for label, (positions, color) in paths.items():
+        ax.plot(
+            *np.asarray(positions).T, "-o", color=color, markersize=2.5, linewidth=1.4, label=label
+        )
+    ax.plot(*start, "ks", markersize=7)
+    ax.plot(*goal, "k*", markersize=13)
+    ax.add_patch(plt.Circle(tuple(goal), 0.03, fill=False, color="black", linewidth=0.8))

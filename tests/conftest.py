@@ -32,3 +32,16 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(before)
+
+
+@pytest.fixture
+def tiny_model():
+    """An untrained PclastModel with 8-wide layers: fast, seeded, for plumbing tests."""
+    import torch
+
+    from pclast_lite.config import ModelConfig
+    from pclast_lite.training import PclastModel
+
+    torch.manual_seed(0)
+    config = ModelConfig(latent_dim=8, inverse_hidden=8, map_hidden=8, map_dim=3, forward_hidden=8)
+    return PclastModel(config).eval()

@@ -1,0 +1,191 @@
+"""Abstract transition graphs over PcLast states and the high-level planners over them.
+
+* An abstraction level (paper §3.5 and Appendix "Transition Model Generation"): k-means with
+  ``k`` clusters over ψ(φ(x)) of the offline walk; an edge ``c_i → c_j`` when the walk moves
+  from cluster ``i`` to cluster ``j``, keeping only the *nucleus* of each cluster's outgoing
+  edges (the most frequent ones whose share first reaches 90 %), which drops the spurious
+  transitions that clustering errors create.
+* The high-level planner (paper Algorithm 2): the clusters ``c`` of the current state and ``c*``
+  of the target; if they differ, the next node on the Dijkstra shortest path from ``c`` to
+  ``c*``, whose centroid is the waypoint; otherwise the target itself.
+* The n-level planner (paper Algorithm 1): levels from coarsest to finest, each refining the
+  previous level's waypoint, so that each Dijkstra call only spans a few hops.
+
+Waypoints live in ψ-space: the centroids are means of ψ(φ(x)), which is what the low-level
+cost ``‖ψ(ŝ_t) − s̄*‖²`` compares against.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+
+from pclast_lite.config import AbstractionConfig
+from pclast_lite.data import TransitionDataset
+from pclast_lite.metrics import kmeans
+from pclast_lite.training import PclastModel
+
+
+def transition_counts(labels: np.ndarray, k: int) -> np.ndarray:
+    """``counts[i, j]`` = number of walk steps from cluster ``i`` to a different cluster ``j``.
+
+    ``labels`` are the clusters of the walk's consecutive states ``(n + 1,)``; steps that stay
+    in their cluster are not transitions of the abstract graph and are not counted.
+    """
+    labels = np.asarray(labels)
+    if labels.ndim != 1 or len(labels) < 2:
+        raise ValueError(f"labels must be a 1-d walk of at least 2 states; got {labels.shape}")
+    if labels.min() < 0 or labels.max() >= k:
+        raise ValueError(f"labels must lie in [0, {k}); got [{labels.min()}, {labels.max()}]")
+    counts = np.zeros((k, k), dtype=np.int64)
+    np.add.at(counts, (labels[:-1], labels[1:]), 1)
+    np.fill_diagonal(counts, 0)
+    return counts
+
+
+def nucleus_edges(counts: np.ndarray, mass: float = 0.9) -> list[tuple[int, int, float]]:
+    """The edges ``(i, j, p_ij)`` kept by the nucleus filter of the paper's Appendix.
+
+    For each source ``i`` the targets are sorted by their share ``p_ij`` of the outgoing
+    transitions (ties by index) and the smallest prefix whose shares sum to at least ``mass`` is
+    kept: ``N* = argmin_k Σ_{j≤k} p_ij ≥ mass``.
+    """
+    counts = np.asarray(counts)
+    if counts.ndim != 2 or counts.shape[0] != counts.shape[1]:
+        raise ValueError(f"counts must be a square (k, k) table; got shape {counts.shape}")
+    if np.any(counts < 0):
+        raise ValueError("counts must be non-negative")
+    if not 0.0 < mass <= 1.0:
+        raise ValueError(f"mass must be in (0, 1]; got {mass}")
+    edges: list[tuple[int, int, float]] = []
+    for i, row in enumerate(counts):
+        total = row.sum() - row[i]
+        if total == 0:
+            continue
+        order = sorted((j for j in range(len(row)) if j != i and row[j] > 0), key=lambda j: -row[j])
+        kept = 0.0
+        for j in order:
+            share = float(row[j] / total)
+            edges.append((i, j, share))
+            kept += share
+            # A small tolerance keeps 0.9 reached by shares that sum to 0.8999999999.
+            if kept >= mass - 1e-12:
+                break
+    return edges
+
+
+@dataclass
+class AbstractLevel:
+    """One abstraction level: ``k`` centroids in ψ-space and the directed transition graph.
+
+    Edge weights are the ψ-space distance between the two centroids, so that Dijkstra prefers
+    short hops; ``share`` on each edge is its ``p_ij``.
+    """
+
+    centroids: np.ndarray
+    graph: nx.DiGraph
+
+    @property
+    def k(self) -> int:
+        """Number of clusters."""
+        return len(self.centroids)
+
+    def assign(self, mapped: np.ndarray) -> np.ndarray:
+        """Cluster of each PcLast state ``(n, map_dim)``: the nearest centroid (paper φ_d)."""
+        mapped = np.atleast_2d(np.asarray(mapped, dtype=np.float64))
+        if mapped.shape[1] != self.centroids.shape[1]:
+            raise ValueError(
+                f"states must have {self.centroids.shape[1]} columns (ψ-space); got {mapped.shape}"
+            )
+        squared = ((mapped[:, None, :] - self.centroids[None, :, :]) ** 2).sum(axis=2)
+        return squared.argmin(axis=1)
+
+    def next_hop(self, source: int, target: int) -> int | None:
+        """The node after ``source`` on the shortest path to ``target``; ``None`` if unreachable."""
+        if source == target:
+            return target
+        try:
+            path = nx.dijkstra_path(self.graph, source, target, weight="weight")
+        except nx.NetworkXNoPath:
+            return None
+        return int(path[1])
+
+    def waypoint(self, current: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, int]:
+        """Paper Algorithm 2 on PcLast states ``(map_dim,)``: the waypoint and its node.
+
+        When no path leads to the target's cluster (the nucleus filter can cut the graph) the
+        target itself is returned, so the low-level planner still heads for it.
+        """
+        c, c_star = self.assign(np.stack([current, target]))
+        if c == c_star:
+            return np.asarray(target, dtype=np.float64), int(c_star)
+        hop = self.next_hop(int(c), int(c_star))
+        if hop is None:
+            return np.asarray(target, dtype=np.float64), int(c_star)
+        return self.centroids[hop], hop
+
+
+def build_level(mapped_walk: np.ndarray, k: int, seed: int, mass: float = 0.9) -> AbstractLevel:
+    """k-means over the walk's PcLast states ``(n + 1, map_dim)`` and the nucleus graph."""
+    labels, centroids = kmeans(mapped_walk, k, seed)
+    graph = nx.DiGraph()
+    graph.add_nodes_from(range(k))
+    for i, j, share in nucleus_edges(transition_counts(labels, k), mass):
+        weight = float(np.linalg.norm(centroids[i] - centroids[j]))
+        graph.add_edge(i, j, weight=weight, share=share)
+    return AbstractLevel(centroids=centroids, graph=graph)
+
+
+@dataclass
+class Hierarchy:
+    """Abstraction levels from finest to coarsest (``levels[0]`` is level 2 of the paper)."""
+
+    levels: list[AbstractLevel]
+
+    def waypoint(self, current: np.ndarray, target: np.ndarray, n: int) -> np.ndarray:
+        """Paper Algorithm 1 with ``n`` levels: refine the waypoint from level ``n`` down to 2.
+
+        ``n = 1`` is the low-level planner alone and returns ``target``.
+        """
+        if not 1 <= n <= len(self.levels) + 1:
+            raise ValueError(
+                f"n must be in [1, {len(self.levels) + 1}] for this hierarchy; got {n}"
+            )
+        waypoint = np.asarray(target, dtype=np.float64)
+        for level in reversed(self.levels[: n - 1]):
+            waypoint, _ = level.waypoint(current, waypoint)
+        return waypoint
+
+
+def mapped_walk(model: PclastModel, dataset: TransitionDataset) -> np.ndarray:
+    """ψ(φ(x)) of every state of the walk ``(n + 1, map_dim)``: what the abstraction clusters."""
+    return model.map_latents(model.encode_positions(dataset.states))
+
+
+def build_hierarchy(mapped_walk: np.ndarray, config: AbstractionConfig) -> Hierarchy:
+    """One :class:`AbstractLevel` per entry of ``config.clusters`` (finest first)."""
+    return Hierarchy(
+        [build_level(mapped_walk, k, config.seed, config.nucleus) for k in config.clusters]
+    )
+
+
+def waypoint_seconds(
+    hierarchy: Hierarchy, currents: np.ndarray, targets: np.ndarray, n: int
+) -> np.ndarray:
+    """Seconds of each :meth:`Hierarchy.waypoint` call for the pairs ``(currents[i], targets[i])``.
+
+    The calls run once untimed first, so that every timed call finds networkx warmed up.
+    """
+    currents, targets = np.atleast_2d(currents), np.atleast_2d(targets)
+    if currents.shape != targets.shape:
+        raise ValueError(f"currents {currents.shape} and targets {targets.shape} must match")
+    hierarchy.waypoint(currents[0], targets[0], n)
+    seconds = np.empty(len(currents))
+    for i, (current, target) in enumerate(zip(currents, targets, strict=True)):
+        start = time.perf_counter()
+        hierarchy.waypoint(current, target, n)
+        seconds[i] = time.perf_counter() - start
+    return seconds

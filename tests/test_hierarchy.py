@@ -1,0 +1,215 @@
+"""Abstraction levels: transition counts, the nucleus filter, Dijkstra next hops, n-level."""
+
+import networkx as nx
+import numpy as np
+import pytest
+
+from pclast_lite.config import AbstractionConfig
+from pclast_lite.hierarchy import (
+    AbstractLevel,
+    Hierarchy,
+    build_hierarchy,
+    build_level,
+    nucleus_edges,
+    transition_counts,
+    waypoint_seconds,
+)
+
+
+def test_transition_counts_skip_self_transitions():
+    counts = transition_counts(np.array([0, 0, 1, 1, 2, 1, 0]), 3)
+    expected = np.zeros((3, 3), dtype=np.int64)
+    expected[0, 1] = expected[1, 2] = expected[2, 1] = expected[1, 0] = 1
+    np.testing.assert_array_equal(counts, expected)
+
+
+@pytest.mark.parametrize(
+    ("labels", "k", "match"),
+    [
+        (np.array([0]), 2, "at least 2"),
+        (np.array([0, 3]), 3, r"\[0, 3\)"),
+        (np.zeros((2, 2)), 2, "1-d"),
+    ],
+)
+def test_transition_counts_reject_bad_labels(labels, k, match):
+    with pytest.raises(ValueError, match=match):
+        transition_counts(labels, k)
+
+
+def test_nucleus_keeps_smallest_prefix_reaching_the_mass():
+    # Row 0: shares 0.5, 0.3, 0.15, 0.05 -> 0.5 + 0.3 = 0.8 < 0.9, + 0.15 = 0.95 >= 0.9: keep 3.
+    # Row 1: one target holding 95 % -> keep 1. Row 2: shares 0.45, 0.45, 0.1 -> the first two
+    # reach 0.9 exactly, so keep 2. Row 3: no outgoing transitions -> no edges. Row 4: one edge.
+    counts = np.array(
+        [
+            [7, 50, 30, 15, 5],
+            [0, 0, 95, 5, 0],
+            [45, 45, 0, 0, 10],
+            [0, 0, 0, 0, 0],
+            [0, 0, 0, 1, 0],
+        ]
+    )
+    edges = {(i, j): p for i, j, p in nucleus_edges(counts, 0.9)}
+    assert set(edges) == {(0, 1), (0, 2), (0, 3), (1, 2), (2, 0), (2, 1), (4, 3)}
+    assert edges[(0, 1)] == pytest.approx(0.5)
+    assert edges[(0, 3)] == pytest.approx(0.15)
+    assert edges[(1, 2)] == pytest.approx(0.95)
+    assert edges[(4, 3)] == pytest.approx(1.0)
+
+
+def test_nucleus_mass_one_keeps_every_edge():
+    counts = np.array([[0, 1, 99], [3, 0, 0], [1, 1, 0]])
+    assert len(nucleus_edges(counts, 1.0)) == 5
+
+
+@pytest.mark.parametrize("mass", [0.0, 1.5])
+def test_nucleus_rejects_bad_mass(mass):
+    with pytest.raises(ValueError, match=r"mass must be in \(0, 1\]"):
+        nucleus_edges(np.ones((2, 2)), mass)
+
+
+def test_nucleus_rejects_non_square_tables():
+    with pytest.raises(ValueError, match="square"):
+        nucleus_edges(np.ones((2, 3)))
+
+
+def _line_level(k: int, weights: dict | None = None) -> AbstractLevel:
+    """Clusters at x = 0, 1, .., k-1 on a line graph (both directions)."""
+    centroids = np.stack([np.arange(k, dtype=float), np.zeros(k)], axis=1)
+    graph = nx.DiGraph()
+    graph.add_nodes_from(range(k))
+    for i in range(k - 1):
+        for a, b in ((i, i + 1), (i + 1, i)):
+            graph.add_edge(a, b, weight=(weights or {}).get((a, b), 1.0))
+    return AbstractLevel(centroids, graph)
+
+
+def test_next_hop_follows_the_weighted_shortest_path():
+    # A square 0-1-2-3-0 with a shortcut: 0 -> 3 directly costs 10, 0 -> 1 -> 2 -> 3 costs 3.
+    graph = nx.DiGraph()
+    for a, b, w in [(0, 1, 1), (1, 2, 1), (2, 3, 1), (0, 3, 10), (3, 0, 1)]:
+        graph.add_edge(a, b, weight=w)
+    level = AbstractLevel(np.eye(4), graph)
+    assert level.next_hop(0, 3) == 1
+    assert level.next_hop(3, 2) == 0
+    assert level.next_hop(2, 2) == 2
+
+
+def test_next_hop_is_none_without_a_path():
+    graph = nx.DiGraph()
+    graph.add_nodes_from(range(3))
+    graph.add_edge(0, 1, weight=1.0)
+    assert AbstractLevel(np.eye(3), graph).next_hop(1, 0) is None
+
+
+def test_waypoint_is_next_centroid_or_the_target():
+    level = _line_level(5)
+    current, target = np.array([0.1, 0.0]), np.array([3.8, 0.2])
+    waypoint, node = level.waypoint(current, target)
+    assert node == 1
+    np.testing.assert_array_equal(waypoint, [1.0, 0.0])
+    # Same cluster: the target itself, not the centroid.
+    waypoint, node = level.waypoint(np.array([3.6, 0.0]), target)
+    assert node == 4
+    np.testing.assert_array_equal(waypoint, target)
+
+
+def test_waypoint_falls_back_to_target_when_cut_off():
+    graph = nx.DiGraph()
+    graph.add_nodes_from(range(2))
+    level = AbstractLevel(np.array([[0.0], [1.0]]), graph)
+    waypoint, node = level.waypoint(np.array([0.0]), np.array([0.9]))
+    assert node == 1
+    np.testing.assert_array_equal(waypoint, [0.9])
+
+
+def test_assign_checks_the_dimension():
+    with pytest.raises(ValueError, match="2 columns"):
+        _line_level(3).assign(np.zeros((4, 3)))
+
+
+def test_n_level_refines_from_the_coarsest_level():
+    # Fine: 8 clusters on a line at x = 0..7. Coarse: 2 clusters at x = 1.5 and 5.5.
+    fine = _line_level(8)
+    coarse = AbstractLevel(np.array([[1.5, 0.0], [5.5, 0.0]]), _line_level(2).graph)
+    hierarchy = Hierarchy([fine, coarse])
+    current, goal = np.array([0.0, 0.0]), np.array([7.0, 0.0])
+    # n = 1: the goal. n = 2: the next fine cluster towards the goal, x = 1.
+    np.testing.assert_array_equal(hierarchy.waypoint(current, goal, 1), goal)
+    np.testing.assert_array_equal(hierarchy.waypoint(current, goal, 2), [1.0, 0.0])
+    # n = 3: coarse waypoint x = 5.5 (fine cluster 5 or 6), then the fine next hop: x = 1.
+    np.testing.assert_array_equal(hierarchy.waypoint(current, goal, 3), [1.0, 0.0])
+    # From x = 4 the agent is in the goal's coarse cluster (5.5), so the coarse level hands the
+    # goal down and the fine level hops from cluster 4 to 5.
+    np.testing.assert_array_equal(hierarchy.waypoint(np.array([4.0, 0.0]), goal, 3), [5.0, 0.0])
+    # Inside the goal's coarse and fine clusters: the goal.
+    np.testing.assert_array_equal(hierarchy.waypoint(np.array([6.9, 0.0]), goal, 3), goal)
+
+
+def test_n_level_only_searches_a_few_hops_per_level():
+    # On a 64-node line the flat search from 0 to 63 expands ~64 nodes; with a coarse level the
+    # fine search only goes to the coarse waypoint's cluster.
+    fine = _line_level(64)
+    coarse_centres = np.stack([np.arange(4, 64, 8, dtype=float), np.zeros(8)], axis=1)
+    coarse = AbstractLevel(coarse_centres, _line_level(8).graph)
+    hierarchy = Hierarchy([fine, coarse])
+    visited = []
+    original = fine.next_hop
+
+    def spy(source, target):
+        visited.append((source, target))
+        return original(source, target)
+
+    fine.next_hop = spy
+    hierarchy.waypoint(np.array([0.0, 0.0]), np.array([63.0, 0.0]), 3)
+    assert visited == [(0, 12)]
+
+
+def test_n_level_rejects_too_many_levels():
+    with pytest.raises(ValueError, match=r"n must be in \[1, 2\]"):
+        Hierarchy([_line_level(3)]).waypoint(np.zeros(2), np.ones(2), 3)
+
+
+def test_build_level_on_a_walk_along_a_line():
+    # A walk back and forth along x in [0, 1]: clusters are intervals, edges join neighbours.
+    rng = np.random.default_rng(0)
+    x = np.clip(np.cumsum(rng.uniform(-0.05, 0.05, 20000)) % 2.0, 0, 2)
+    x = np.where(x > 1, 2 - x, x)
+    walk = np.stack([x, np.zeros_like(x)], axis=1)
+    level = build_level(walk, 5, seed=0)
+    order = np.argsort(level.centroids[:, 0])
+    rank = {int(node): r for r, node in enumerate(order)}
+    for a, b in level.graph.edges:
+        assert abs(rank[a] - rank[b]) == 1
+    assert nx.is_strongly_connected(level.graph)
+
+
+def test_build_hierarchy_levels_follow_the_config():
+    rng = np.random.default_rng(1)
+    walk = np.cumsum(rng.normal(0, 0.05, (5000, 2)), axis=0)
+    hierarchy = build_hierarchy(walk, AbstractionConfig(clusters=(12, 6, 3)))
+    assert [level.k for level in hierarchy.levels] == [12, 6, 3]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"clusters": (4, 8)}, "strictly decreasing"),
+        ({"clusters": ()}, "ints >= 2"),
+        ({"clusters": (8, 1)}, "ints >= 2"),
+        ({"nucleus": 0.0}, "nucleus"),
+    ],
+)
+def test_abstraction_config_validates(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        AbstractionConfig(**kwargs)
+
+
+def test_waypoint_seconds_times_every_pair():
+    hierarchy = Hierarchy([_line_level(16)])
+    currents = np.stack([np.arange(5, dtype=float), np.zeros(5)], axis=1)
+    seconds = waypoint_seconds(hierarchy, currents, currents[::-1], 2)
+    assert seconds.shape == (5,)
+    assert np.all(seconds > 0)
+    with pytest.raises(ValueError, match="must match"):
+        waypoint_seconds(hierarchy, currents, currents[:2], 2)
