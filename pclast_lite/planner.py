@@ -21,7 +21,7 @@ import torch
 
 from pclast_lite.config import PlannerConfig
 from pclast_lite.hierarchy import Hierarchy
-from pclast_lite.low_level import SOLVERS, AcroCost, PclastCost, latent_objective
+from pclast_lite.low_level import SOLVERS, AcroCost, Cost, PclastCost, latent_objective
 from pclast_lite.training import PclastModel
 
 COSTS = ("pclast", "acro")
@@ -100,7 +100,7 @@ class Planner:
             target = self.hierarchy.waypoint(mapped, target, self.levels)
         middle = time.perf_counter()
         if self.cost == "acro":
-            cost: AcroCost | PclastCost = AcroCost(self._goal_latent)
+            cost: Cost = AcroCost(self._goal_latent)
         else:
             cost = PclastCost(self.model, torch.as_tensor(target, dtype=torch.float32))
         objective = latent_objective(self.model, latent, cost)
