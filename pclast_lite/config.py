@@ -205,7 +205,7 @@ class PlannerConfig(_Config):
     solver: str = "cem"
     """``cem`` (paper Algorithm 3) or ``adam`` (gradient descent, the Appendix's comparison)."""
 
-    horizon: int = 2
+    horizon: int = 1
     """Planning horizon T: actions per solve (notebook 04 measures 1, 2 and 4)."""
 
     iterations: int = 3
@@ -289,6 +289,192 @@ class EvalConfig(_Config):
         return cls(pairs=50, training_seeds=(0,), mazes=("hallway",))
 
 
+@dataclass(frozen=True)
+class PPOConfig(_Config):
+    """Goal-conditioned PPO (stable-baselines3) for the PPO rows of paper Table 1."""
+
+    image_steps: int
+    """Environment steps of PPO on images (paper §4.2: 1M)."""
+
+    representation_steps: int
+    """Environment steps of PPO on a frozen ACRO or PCLaSt representation (paper: 100K)."""
+
+    n_envs: int = 8
+    """Environments stepped together; each update uses ``n_envs · n_steps`` transitions."""
+
+    n_steps: int = 256
+    """Steps per environment between updates."""
+
+    batch_size: int = 256
+    """Minibatch size of the PPO update."""
+
+    epochs: int = 10
+    """Passes over each rollout."""
+
+    learning_rate: float = 3e-4
+    """Adam's learning rate."""
+
+    gamma: float = 0.99
+    """Discount factor."""
+
+    hidden: int = 256
+    """Width of the two hidden layers of the policy and the value network."""
+
+    episode_steps: int = 100
+    """Length of a training episode (the environment's default truncation)."""
+
+    curve_points: int = 10
+    """Evaluations along training that make the learning curve."""
+
+    def __post_init__(self) -> None:
+        for name in ("image_steps", "representation_steps", "n_envs", "n_steps"):
+            _positive_int(name, getattr(self, name))
+        for name in ("batch_size", "epochs", "hidden", "episode_steps", "curve_points"):
+            _positive_int(name, getattr(self, name))
+        _positive_float("learning_rate", self.learning_rate)
+        _unit_interval("gamma", self.gamma)
+
+    @classmethod
+    def for_profile(cls, profile: str | None = None) -> PPOConfig:
+        """``full``: the paper's 1M image / 100K representation steps; ``quick``: 4096 each."""
+        if _resolve(profile) == "full":
+            return cls(image_steps=1_000_000, representation_steps=100_000)
+        return cls(image_steps=4096, representation_steps=4096, curve_points=2)
+
+
+@dataclass(frozen=True)
+class CQLConfig(_Config):
+    """Goal-conditioned conservative Q-learning (Kumar et al., 2020) on the offline walk."""
+
+    gradient_steps: int
+    """Updates of the critics and the actor."""
+
+    batch_size: int = 256
+    """Transitions per update."""
+
+    hidden: int = 128
+    """Width of the two hidden layers of the actor and of each critic (the CQL paper: 256)."""
+
+    critic_lr: float = 3e-4
+    """Adam's learning rate of the twin critics."""
+
+    actor_lr: float = 1e-4
+    """Adam's learning rate of the actor and of the entropy temperature."""
+
+    gamma: float = 0.99
+    """Discount factor."""
+
+    tau: float = 0.005
+    """Polyak rate of the target critics."""
+
+    conservative_weight: float = 5.0
+    """Weight of the CQL(H) term ``logsumexp_a Q(s, a) − Q(s, a_data)``."""
+
+    conservative_samples: int = 4
+    """Actions per state, per source (uniform, π at s, π at s'), in the log-sum-exp (paper: 10)."""
+
+    relabel_next: float = 0.2
+    """Share of goals set to the transition's own next state (reward 1)."""
+
+    relabel_future: float = 0.5
+    """Share of goals set to a later state of the walk, ``k ~ Geometric(1 − gamma)`` ahead."""
+
+    curve_points: int = 10
+    """Evaluations along training that make the learning curve."""
+
+    def __post_init__(self) -> None:
+        for name in ("gradient_steps", "batch_size", "hidden", "conservative_samples"):
+            _positive_int(name, getattr(self, name))
+        _positive_int("curve_points", self.curve_points)
+        for name in ("critic_lr", "actor_lr", "conservative_weight"):
+            _positive_float(name, getattr(self, name))
+        for name in ("gamma", "tau"):
+            _unit_interval(name, getattr(self, name))
+        for name in ("relabel_next", "relabel_future"):
+            value = getattr(self, name)
+            if not isinstance(value, float) or not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must be a float in [0, 1]; got {value!r}")
+        if self.relabel_next + self.relabel_future > 1.0:
+            raise ValueError(
+                "relabel_next + relabel_future must be at most 1 (the rest are random goals); "
+                f"got {self.relabel_next} + {self.relabel_future}"
+            )
+
+    @classmethod
+    def for_profile(cls, profile: str | None = None) -> CQLConfig:
+        """``full``: 20K updates; ``quick``: 200."""
+        if _resolve(profile) == "full":
+            return cls(gradient_steps=20_000)
+        return cls(gradient_steps=200, curve_points=2)
+
+
+@dataclass(frozen=True)
+class RIGConfig(_Config):
+    """RL with Imagined Goals (Nair et al., 2018): SAC with hindsight goals in a latent space."""
+
+    env_steps: int
+    """Environment steps of SAC."""
+
+    learning_starts: int = 1000
+    """Random-action steps before the first update."""
+
+    update_every: int = 2
+    """Environment steps per SAC update (stable-baselines3's ``train_freq``)."""
+
+    batch_size: int = 256
+    """Transitions per SAC update."""
+
+    hidden: int = 256
+    """Width of the two hidden layers of the actor and the critics."""
+
+    learning_rate: float = 3e-4
+    """Adam's learning rate of SAC."""
+
+    gamma: float = 0.98
+    """Discount factor (shorter than PPO's: the episodes are 50 steps)."""
+
+    relabelled_goals: int = 4
+    """Hindsight goals per real one (HER's ``future`` strategy)."""
+
+    episode_steps: int = 50
+    """Length of a training episode; RIG has no reward signal to end one earlier."""
+
+    vae_latent: int = 16
+    """Size of the VAE's latent code (the RIG row's representation)."""
+
+    vae_steps: int = 3000
+    """Training steps of the VAE on images of the offline walk."""
+
+    vae_batch: int = 256
+    """Images per VAE step."""
+
+    vae_beta: float = 1.0
+    """Weight of the VAE's KL term."""
+
+    curve_points: int = 10
+    """Evaluations along training that make the learning curve."""
+
+    def __post_init__(self) -> None:
+        for name in ("env_steps", "update_every", "batch_size", "hidden", "relabelled_goals"):
+            _positive_int(name, getattr(self, name))
+        for name in ("episode_steps", "vae_latent", "vae_steps", "vae_batch", "curve_points"):
+            _positive_int(name, getattr(self, name))
+        if not isinstance(self.learning_starts, int) or self.learning_starts < 0:
+            raise ValueError(
+                f"learning_starts must be a non-negative int; got {self.learning_starts!r}"
+            )
+        _positive_float("learning_rate", self.learning_rate)
+        _positive_float("vae_beta", self.vae_beta)
+        _unit_interval("gamma", self.gamma)
+
+    @classmethod
+    def for_profile(cls, profile: str | None = None) -> RIGConfig:
+        """``full``: 50K environment steps (25K updates); ``quick``: 1500 and a 200-step VAE."""
+        if _resolve(profile) == "full":
+            return cls(env_steps=50_000)
+        return cls(env_steps=1500, learning_starts=500, vae_steps=200, curve_points=2)
+
+
 def _positive_int(name: str, value: Any) -> None:
     if not isinstance(value, int) or isinstance(value, bool) or value < 1:
         raise ValueError(f"{name} must be a positive int; got {value!r}")
@@ -302,3 +488,8 @@ def _seed(name: str, value: Any) -> None:
 def _positive_float(name: str, value: Any) -> None:
     if not isinstance(value, float) or not value > 0:
         raise ValueError(f"{name} must be a positive float; got {value!r}")
+
+
+def _unit_interval(name: str, value: Any) -> None:
+    if not isinstance(value, float) or not 0.0 < value < 1.0:
+        raise ValueError(f"{name} must be a float in (0, 1); got {value!r}")

@@ -8,8 +8,9 @@ multi-step inverse model (paper eq. 1) and the contrastive map (eq. 3-6) draw pa
 avoid. Datasets hold positions only; observation images are rendered on demand, in batches.
 
 Files are compressed ``.npz`` with arrays ``states`` and ``actions`` and a JSON ``meta`` record
-(schema version, maze, seed, size, SHA-256 of the arrays). They are written atomically and
-validated on load; :func:`get_dataset` caches them by (maze, size, seed).
+(schema version, maze, its dynamics fingerprint, seed, size, SHA-256 of the arrays). They are
+written atomically and validated on load; :func:`get_dataset` caches them by (maze layout, maze
+dynamics, size, seed), so a walk collected by older stepping code is never reused.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from pclast_lite.envs.observation import (
 )
 from pclast_lite.io import arrays_sha256, atomic_write
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 """Version of the dataset file layout; :func:`load` refuses any other."""
 
 POLICY = "uniform random actions in [-0.2, 0.2]^2, one walk from a uniform free start"
@@ -111,6 +112,7 @@ def save(dataset: TransitionDataset, path: str | Path) -> Path:
     meta = {
         "schema_version": SCHEMA_VERSION,
         "maze": dataset.maze.to_dict(),
+        "dynamics": dataset.maze.dynamics_fingerprint,
         "seed": dataset.seed,
         "num_transitions": len(dataset),
         "policy": POLICY,
@@ -180,6 +182,12 @@ def load(path: str | Path, maze: Maze | str | None = None) -> TransitionDataset:
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise ValueError(f"{path}: the meta record's seed must be a non-negative int; got {seed!r}")
     dataset = TransitionDataset(maze=file_maze, states=states, actions=actions, seed=seed)
+    if meta.get("dynamics") != file_maze.dynamics_fingerprint:
+        raise ValueError(
+            f"{path} was collected with maze dynamics {meta.get('dynamics')!r}, but this "
+            f"pclast_lite steps {file_maze.name!r} as {file_maze.dynamics_fingerprint!r}: the walk "
+            "comes from another version of the stepping code. Delete the file to collect it again."
+        )
     if dataset.sha256 != meta.get("sha256"):
         raise ValueError(
             f"{path}: checksum mismatch (recorded {meta.get('sha256')}, contents hash to "
@@ -203,7 +211,8 @@ def dataset_path(
 ) -> Path:
     """The cache file of the dataset ``(maze, num_transitions, seed)``."""
     maze = get_maze(maze)
-    name = f"{maze.name}-{maze.fingerprint}-n{num_transitions}-s{seed}.npz"
+    prints = f"{maze.fingerprint}-{maze.dynamics_fingerprint}"
+    name = f"{maze.name}-{prints}-n{num_transitions}-s{seed}.npz"
     return (root or cache_dir()) / "datasets" / name
 
 

@@ -62,6 +62,7 @@ def versions() -> dict[str, str]:
     import numpy
     import pymunk
     import sklearn
+    import stable_baselines3
     import torch
 
     return {
@@ -71,6 +72,7 @@ def versions() -> dict[str, str]:
         "gymnasium": gymnasium.__version__,
         "pymunk": pymunk.version,
         "scikit-learn": sklearn.__version__,
+        "stable-baselines3": stable_baselines3.__version__,
     }
 
 

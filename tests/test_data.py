@@ -212,9 +212,22 @@ def test_get_dataset_corrupt_cache_raises(tmp_cache):
     assert path.read_bytes() == b"corrupt"
 
 
+def test_load_rejects_walk_from_other_dynamics(tmp_path, hallway_data):
+    path = save(hallway_data, tmp_path / "d.npz")
+    assert _meta(path)["dynamics"] == HALLWAY.dynamics_fingerprint
+    arrays = _arrays(path)
+    meta = json.loads(str(arrays["meta"]))
+    meta["dynamics"] = "0" * 12
+    arrays["meta"] = np.array(json.dumps(meta))
+    _resave(path, **arrays)
+    with pytest.raises(ValueError, match="another version of the stepping code"):
+        load(path)
+
+
 def test_dataset_path_names():
     a = dataset_path(HALLWAY, 10, 1)
-    assert a.name == f"hallway-{HALLWAY.fingerprint}-n10-s1.npz"
+    fingerprints = f"{HALLWAY.fingerprint}-{HALLWAY.dynamics_fingerprint}"
+    assert a.name == f"hallway-{fingerprints}-n10-s1.npz"
     assert a != dataset_path(HALLWAY, 10, 2) != dataset_path(HALLWAY, 11, 1)
 
 

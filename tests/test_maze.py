@@ -1,6 +1,7 @@
 import json
 
 import numpy as np
+import pymunk
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -259,6 +260,19 @@ def test_fingerprints_differ():
     moved = Maze(walls=[(*HALLWAY.walls[0][:3], 0.79), *HALLWAY.walls[1:]], name="hallway")
     assert moved.fingerprint != HALLWAY.fingerprint
     assert moved != HALLWAY
+
+
+def test_dynamics_fingerprint_sees_the_stepping_code():
+    """The same layout stepped by different code (here: no wall-end caps) must hash apart."""
+    twin = Maze(walls=HALLWAY.walls, name="hallway")
+    assert twin.dynamics_fingerprint == HALLWAY.dynamics_fingerprint
+    assert len({m.dynamics_fingerprint for m in (HALLWAY, ROOMS, SPIRAL)}) == 3
+    space = pymunk.Space()
+    for x1, y1, x2, y2 in twin.segments.tolist():
+        space.add(pymunk.Segment(space.static_body, (x1, y1), (x2, y2), twin.radius))
+    uncapped = Maze(walls=HALLWAY.walls, name="hallway")
+    object.__setattr__(uncapped, "_space", space)
+    assert uncapped.dynamics_fingerprint != HALLWAY.dynamics_fingerprint
 
 
 def test_get_maze():

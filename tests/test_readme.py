@@ -18,3 +18,5 @@ def test_readme_usage_example_runs():
     assert namespace["images"].shape == (512, 1, 100, 100)
     assert namespace["psi"].shape == (1000, namespace["model"].config.map_dim)
     assert namespace["phi_img"].shape == (512, namespace["model"].config.latent_dim)
+    assert namespace["record"]["status"] == "ok", namespace["record"]["error"]
+    assert 0.0 <= namespace["record"]["metrics"]["success_rate"] <= 100.0

@@ -149,6 +149,30 @@ class Maze:
         text = json.dumps(self.to_dict(), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:12]
 
+    @cached_property
+    def dynamics_fingerprint(self) -> str:
+        """A short hash of what :meth:`step` does here, used to reject walks from older code.
+
+        The layout fingerprint cannot see a change to the stepping code itself (a fixed wall-end
+        case changes walks without changing walls), so this hashes the outcome of fixed probe
+        steps: random ones across the maze and ones aimed at every wall end, where the stepping
+        rules have their special cases.
+        """
+        rng = np.random.default_rng(0)
+        starts = [self.sample_free(rng, 512)]
+        angles = np.linspace(0.0, 2.0 * np.pi, 16, endpoint=False)
+        ring = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        for end in self.interior_segments.reshape(-1, 2):
+            for gap in (1.2, 2.0, 4.0):
+                starts.append(end + gap * self.radius * ring)
+        points = np.concatenate(starts)
+        points = points[self.is_free(points)]
+        actions = rng.uniform(-MAX_ACTION, MAX_ACTION, size=(len(points), 2))
+        moved = [self._step(x, y, dx, dy) for (x, y), (dx, dy) in zip(points, actions, strict=True)]
+        # Rounding keeps the hash stable against last-bit differences between platforms' libm.
+        data = np.round(np.asarray(moved), 9).tobytes()
+        return hashlib.sha256(data).hexdigest()[:12]
+
     def wall_distance(self, points: np.ndarray) -> np.ndarray:
         """Distance from each point ``(n, 2)`` to the nearest wall centre line (boundary too)."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)

@@ -1,0 +1,166 @@
+"""What a baseline sees: the current and the goal observation, through one representation.
+
+Observations are one-hot images, so every function of an observation is a function of the agent's
+pixel. The baselines therefore pass **pixel indices** around (two numbers per observation pair
+instead of 20,000) and turn them into features inside the network:
+
+* ``image``: a linear layer on the raw current and goal images, learned end to end. On one-hot
+  images ``W @ x`` is column ``W[:, pixel]``, so :class:`PixelLinear` looks the column up; it is the
+  same function as ``nn.Linear(10000, n)`` at a fraction of the cost.
+* ``acro`` / ``pclast`` / ``vae``: a frozen table of the pretrained representation for all 10,000
+  pixels (φ for ACRO, ψ∘φ for PCLaSt, the VAE's mean code for RIG), computed once per model by
+  :func:`representation_table` and looked up by :class:`PairFeatures`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+from pclast_lite.envs.maze import Maze
+from pclast_lite.envs.observation import GRID_SIZE, pixel_center, position_to_index
+from pclast_lite.training import PclastModel
+
+PIXELS = GRID_SIZE * GRID_SIZE
+"""Number of observation pixels, hence of distinct one-hot observations."""
+
+PRETRAINED = ("acro", "pclast")
+"""Representations read from a trained :class:`PclastModel`."""
+
+
+def pixel_positions() -> np.ndarray:
+    """The centre of every pixel, in flat-index order, shape ``(10000, 2)``."""
+    rows, cols = np.divmod(np.arange(PIXELS), GRID_SIZE)
+    return pixel_center(rows, cols)
+
+
+def image_index(images: np.ndarray) -> np.ndarray:
+    """Flat pixel index of each one-hot image ``(n, 1, 100, 100)`` or ``(1, 100, 100)``."""
+    images = np.asarray(images)
+    flat = images.reshape(-1, PIXELS) if images.shape[-2:] == (GRID_SIZE, GRID_SIZE) else None
+    if flat is None or images.ndim not in (3, 4) or images.shape[-3] != 1:
+        raise ValueError(
+            f"expected one-hot images (n, 1, 100, 100) or (1, 100, 100); got {images.shape}"
+        )
+    if not np.all(flat.sum(axis=1) == 1):
+        raise ValueError("each image must be one-hot: exactly one pixel set to 1, all others 0")
+    return flat.argmax(axis=1)
+
+
+def normalise_table(table: np.ndarray, maze: Maze) -> np.ndarray:
+    """Centre ``table`` on the free pixels' mean and scale it to unit mean square per dimension.
+
+    One scalar scale for all dimensions, so distances keep their geometry (RIG's reward is a
+    distance in this space); only the units change, which the networks' initialisation expects.
+    """
+    table = np.asarray(table, dtype=np.float64)
+    if table.ndim != 2 or table.shape[0] != PIXELS:
+        raise ValueError(f"table must have shape ({PIXELS}, d); got {table.shape}")
+    free = table[maze.is_free(pixel_positions())]
+    centred = table - free.mean(axis=0)
+    scale = math.sqrt(
+        float(np.mean(np.sum((free - free.mean(axis=0)) ** 2, axis=1))) / table.shape[1]
+    )
+    if not scale > 0:
+        raise ValueError("the representation is constant over the maze; it cannot be normalised")
+    return (centred / scale).astype(np.float32)
+
+
+def representation_table(model: PclastModel, name: str, maze: Maze) -> np.ndarray:
+    """The normalised table ``(10000, d)`` of ``acro`` (φ) or ``pclast`` (ψ∘φ) for every pixel."""
+    if name not in PRETRAINED:
+        raise ValueError(f"representation must be one of {PRETRAINED}; got {name!r}")
+    latents = model.encode_positions(pixel_positions())
+    if name == "pclast":
+        latents = model.map_latents(latents)
+    return normalise_table(latents, maze)
+
+
+def position_index(position: np.ndarray) -> int:
+    """Flat pixel index of one position ``(2,)``."""
+    return int(position_to_index(np.asarray(position))[0])
+
+
+class PixelLinear(nn.Module):
+    """``nn.Linear(10000, out_features)`` applied to one-hot images given by their pixel index."""
+
+    def __init__(self, out_features: int) -> None:
+        super().__init__()
+        # nn.Linear's default initialisation for fan-in 10000, so the two are the same model.
+        bound = 1.0 / math.sqrt(PIXELS)
+        self.weight = nn.Parameter(torch.empty(PIXELS, out_features).uniform_(-bound, bound))
+        self.bias = nn.Parameter(torch.empty(out_features).uniform_(-bound, bound))
+
+    def forward(self, index: torch.Tensor) -> torch.Tensor:
+        """Rows ``(B, out_features)`` for pixel indices ``(B,)``."""
+        return nn.functional.embedding(index, self.weight) + self.bias
+
+
+class PairFeatures(nn.Module):
+    """Features of a (current, goal) pixel pair: a frozen table lookup, or learned on images.
+
+    With ``table`` ``(10000, d)`` the output is ``[table[current], table[goal]]`` (``2d``). With
+    ``table=None`` it is ``ReLU(W_c x_current + W_g x_goal + b)`` (``hidden``), the first layer of
+    an MLP on the two raw images.
+    """
+
+    def __init__(self, table: np.ndarray | None, hidden: int) -> None:
+        super().__init__()
+        if table is None:
+            self.current: PixelLinear | None = PixelLinear(hidden)
+            self.goal: PixelLinear | None = PixelLinear(hidden)
+            self.out_dim = hidden
+            self.register_buffer("table", torch.empty(0))
+        else:
+            table = np.asarray(table, dtype=np.float32)
+            if table.ndim != 2 or table.shape[0] != PIXELS:
+                raise ValueError(f"table must have shape ({PIXELS}, d); got {table.shape}")
+            self.current = self.goal = None
+            self.register_buffer("table", torch.as_tensor(table))
+            self.out_dim = 2 * table.shape[1]
+
+    def forward(self, current: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """Features ``(B, out_dim)`` of pixel indices ``current`` and ``goal`` (float or int)."""
+        current = current.reshape(-1).round().long()
+        goal = goal.reshape(-1).round().long()
+        if self.current is None or self.goal is None:
+            return torch.cat([self.table[current], self.table[goal]], dim=1)
+        # The sum of two linear layers is one linear layer on the stacked [current, goal] image.
+        return torch.relu(self.current(current) + self.goal(goal))
+
+
+class PairIndexExtractor(BaseFeaturesExtractor):
+    """stable-baselines3 features extractor for observations ``[current pixel, goal pixel]``."""
+
+    def __init__(
+        self, observation_space: gym.spaces.Box, table: np.ndarray | None, hidden: int
+    ) -> None:
+        features = PairFeatures(table, hidden)
+        super().__init__(observation_space, features.out_dim)
+        self.features = features
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        """Features of a batch of index pairs ``(B, 2)``."""
+        return self.features(observations[:, 0], observations[:, 1])
+
+
+class GoalDictExtractor(BaseFeaturesExtractor):
+    """stable-baselines3 features extractor for the goal dictionaries of :class:`LatentGoalEnv`.
+
+    It reads ``observation`` and ``desired_goal`` (pixel indices); ``achieved_goal`` is the
+    current pixel again and is left out.
+    """
+
+    def __init__(self, observation_space: gym.spaces.Dict, table: np.ndarray) -> None:
+        features = PairFeatures(table, hidden=0)
+        super().__init__(observation_space, features.out_dim)
+        self.features = features
+
+    def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Features of a batch of goal dictionaries."""
+        return self.features(observations["observation"], observations["desired_goal"])

@@ -1,0 +1,115 @@
+"""The mazes as the model-free baselines train in them.
+
+Both environments wrap :class:`~pclast_lite.envs.PointMazeEnv` (same dynamics, same uniform
+start and goal sampling, same success radius) and differ only in what the agent sees and earns:
+
+* :class:`PairIndexEnv` (PPO): the observation is ``[current pixel, goal pixel]``, from which
+  the policy network builds its features (:mod:`pclast_lite.baselines.features`); the reward is
+  the maze's sparse or dense reward and an episode ends at the goal.
+* :class:`LatentGoalEnv` (RIG): a goal dictionary for hindsight relabelling, with the reward
+  ``−‖z(x) − z(x_goal)‖`` in a representation ``z`` and no external signal, so an episode always
+  runs its full length (Nair et al., 2018).
+
+Actions are in ``[-1, 1]²`` and scaled to the maze's ``[-0.2, 0.2]²``, the range
+stable-baselines3's policies expect.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from pclast_lite.baselines.features import PIXELS, position_index
+from pclast_lite.envs.maze import MAX_ACTION, Maze
+from pclast_lite.envs.point_maze import PointMazeEnv
+
+_INDEX = spaces.Box(0.0, float(PIXELS - 1), shape=(1,), dtype=np.float32)
+_ACTIONS = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+
+def _scaled(action: Any) -> np.ndarray:
+    return np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * MAX_ACTION
+
+
+class PairIndexEnv(gym.Env):
+    """Goal-conditioned maze with observation ``[current pixel, goal pixel]`` (float32)."""
+
+    def __init__(self, maze: Maze | str, reward_type: str, episode_steps: int) -> None:
+        self.maze_env = PointMazeEnv(maze, reward_type, max_episode_steps=episode_steps)
+        self.observation_space = spaces.Box(0.0, float(PIXELS - 1), shape=(2,), dtype=np.float32)
+        self.action_space = _ACTIONS
+
+    def _observe(self) -> np.ndarray:
+        env = self.maze_env
+        return np.array([position_index(env.position), position_index(env.goal)], np.float32)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Draw a start and a goal (or take them from ``options``) as the maze env does."""
+        super().reset(seed=seed)
+        _, info = self.maze_env.reset(seed=seed, options=options)
+        return self._observe(), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Move by ``0.2 · action``; reward, termination and truncation are the maze env's."""
+        _, reward, terminated, truncated, info = self.maze_env.step(_scaled(action))
+        return self._observe(), reward, terminated, truncated, info
+
+
+class LatentGoalEnv(gym.Env):
+    """Reward-free goal-conditioned maze for RIG with hindsight goals.
+
+    Observation, achieved goal and desired goal are pixel indices ``(1,)``; ``table`` ``(10000, d)``
+    is the representation ``z`` in which :meth:`compute_reward` measures ``−‖z_a − z_d‖``.
+    ``info["is_success"]`` reports the true success for logging only; it never ends an episode.
+    """
+
+    def __init__(self, maze: Maze | str, table: np.ndarray, episode_steps: int) -> None:
+        table = np.asarray(table, dtype=np.float64)
+        if table.ndim != 2 or table.shape[0] != PIXELS:
+            raise ValueError(f"table must have shape ({PIXELS}, d); got {table.shape}")
+        if not isinstance(episode_steps, int) or episode_steps < 1:
+            raise ValueError(f"episode_steps must be a positive int; got {episode_steps!r}")
+        self.table = table
+        self.episode_steps = episode_steps
+        # The maze env's own truncation is pushed out of the way: this class counts the steps.
+        self.maze_env = PointMazeEnv(maze, "sparse", max_episode_steps=10**9)
+        self.observation_space = spaces.Dict(
+            {"observation": _INDEX, "achieved_goal": _INDEX, "desired_goal": _INDEX}
+        )
+        self.action_space = _ACTIONS
+        self._steps = 0
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        here = np.array([position_index(self.maze_env.position)], np.float32)
+        goal = np.array([position_index(self.maze_env.goal)], np.float32)
+        return {"observation": here, "achieved_goal": here.copy(), "desired_goal": goal}
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Draw a start and a goal (or take them from ``options``) as the maze env does."""
+        super().reset(seed=seed)
+        _, info = self.maze_env.reset(seed=seed, options=options)
+        self._steps = 0
+        return self._observe(), info
+
+    def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """Move by ``0.2 · action``; reward the latent distance; never end before the step limit."""
+        _, _, _, _, info = self.maze_env.step(_scaled(action))
+        self._steps += 1
+        observation = self._observe()
+        reward = float(
+            self.compute_reward(observation["achieved_goal"], observation["desired_goal"], info)
+        )
+        return observation, reward, False, self._steps >= self.episode_steps, info
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray:
+        """``−‖z(achieved) − z(desired)‖`` for index arrays ``(..., 1)``, as HER calls it."""
+        achieved = np.rint(np.asarray(achieved_goal)).astype(np.int64)[..., 0]
+        desired = np.rint(np.asarray(desired_goal)).astype(np.int64)[..., 0]
+        return -np.linalg.norm(self.table[achieved] - self.table[desired], axis=-1)

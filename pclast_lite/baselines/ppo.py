@@ -1,0 +1,89 @@
+"""Goal-conditioned PPO (Schulman et al., 2017) with image, ACRO or PCLaSt inputs (paper §4.2).
+
+The policy and value networks see the current and the goal observation. With ``image`` inputs
+the first layer is learned on the raw one-hot images (``W_c x + W_g x_goal``, by lookup); with
+``acro`` or ``pclast`` the frozen representation of both is concatenated. Two hidden layers of
+``hidden`` units follow either way. Training runs stable-baselines3's PPO on
+:class:`~pclast_lite.baselines.goal_env.PairIndexEnv` for ``image_steps`` (paper: 1M) or
+``representation_steps`` (paper: 100K) environment steps, with the maze's sparse or dense reward.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from pclast_lite.baselines.agent import CurveCallback, LearningCurve, Policy, checkpoints
+from pclast_lite.baselines.features import PairIndexExtractor
+from pclast_lite.baselines.goal_env import PairIndexEnv
+from pclast_lite.config import PPOConfig
+from pclast_lite.envs.maze import Maze
+from pclast_lite.evaluation import EvaluationSet
+
+
+def ppo_policy(model: PPO) -> Policy:
+    """The deterministic policy (the Gaussian's mean) of a trained PPO model."""
+
+    def policy(current: int, goal: int) -> np.ndarray:
+        action, _ = model.predict(np.array([current, goal], np.float32), deterministic=True)
+        return action
+
+    return policy
+
+
+def train_ppo(
+    maze: Maze | str,
+    table: np.ndarray | None,
+    reward_type: str,
+    steps: int,
+    config: PPOConfig,
+    seed: int,
+    pairs: EvaluationSet,
+) -> tuple[Policy, LearningCurve, int]:
+    """Train PPO for ``steps`` environment steps; return the policy, its curve and steps done.
+
+    ``table`` is the frozen representation ``(10000, d)`` or ``None`` for image inputs; the curve
+    is measured on ``pairs`` at ``config.curve_points`` checkpoints. stable-baselines3 collects
+    whole rollouts, so the steps done are ``steps`` rounded up to ``n_envs · n_steps``.
+    """
+    envs = DummyVecEnv(
+        [
+            lambda: PairIndexEnv(maze, reward_type, config.episode_steps)
+            for _ in range(config.n_envs)
+        ]
+    )
+    hidden = config.hidden
+    model = PPO(
+        "MlpPolicy",
+        envs,
+        learning_rate=config.learning_rate,
+        n_steps=config.n_steps,
+        batch_size=config.batch_size,
+        n_epochs=config.epochs,
+        gamma=config.gamma,
+        seed=seed,
+        device="cpu",
+        policy_kwargs={
+            "features_extractor_class": PairIndexExtractor,
+            "features_extractor_kwargs": {"table": table, "hidden": hidden},
+            # Image features are already one hidden layer (the lookup plus ReLU).
+            "net_arch": [hidden] if table is None else [hidden, hidden],
+            "activation_fn": torch.nn.ReLU,
+            # stable-baselines3's PPO default eps, plus the fused kernel: the image rows' first
+            # layer has 5M weights, and the unfused Adam step would dominate the update.
+            "optimizer_kwargs": {"eps": 1e-5, "fused": True},
+        },
+    )
+    rollout = config.n_envs * config.n_steps
+    total = -(-steps // rollout) * rollout
+    curve = LearningCurve()
+    marks = checkpoints(total, config.curve_points)
+    model.learn(total_timesteps=total, callback=CurveCallback(marks, curve, pairs, ppo_policy))
+    return ppo_policy(model), curve, int(model.num_timesteps)
+
+
+def ppo_steps(table: np.ndarray | None, config: PPOConfig) -> int:
+    """The paper's budget: ``image_steps`` for image inputs, else ``representation_steps``."""
+    return config.image_steps if table is None else config.representation_steps

@@ -1,0 +1,72 @@
+"""RL with Imagined Goals (Nair et al., 2018) in a VAE, ACRO or PCLaSt latent space (paper §4.2).
+
+RIG needs no reward from the environment: it rewards ``−‖z(x) − z(x_goal)‖`` in a learned
+representation ``z`` and relabels goals in hindsight with states the agent reached later in the
+episode (HER's ``future`` strategy), so every episode teaches something. The learner is
+stable-baselines3's SAC with its ``HerReplayBuffer`` on
+:class:`~pclast_lite.baselines.goal_env.LatentGoalEnv`; ``z`` is the VAE of
+:mod:`pclast_lite.baselines.vae` for the RIG row, or the frozen ACRO or PCLaSt table.
+Success is never seen in training; it is measured by the harness as for every other row.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from stable_baselines3 import SAC, HerReplayBuffer
+
+from pclast_lite.baselines.agent import CurveCallback, LearningCurve, Policy, checkpoints
+from pclast_lite.baselines.features import GoalDictExtractor
+from pclast_lite.baselines.goal_env import LatentGoalEnv
+from pclast_lite.config import RIGConfig
+from pclast_lite.envs.maze import Maze
+from pclast_lite.evaluation import EvaluationSet
+
+
+def sac_policy(model: SAC) -> Policy:
+    """The deterministic policy (the squashed Gaussian's mean) of a trained SAC model."""
+
+    def policy(current: int, goal: int) -> np.ndarray:
+        here = np.array([current], np.float32)
+        observation = {
+            "observation": here,
+            "achieved_goal": here,
+            "desired_goal": np.array([goal], np.float32),
+        }
+        action, _ = model.predict(observation, deterministic=True)
+        return action
+
+    return policy
+
+
+def train_rig(
+    maze: Maze | str, table: np.ndarray, config: RIGConfig, seed: int, pairs: EvaluationSet
+) -> tuple[Policy, LearningCurve]:
+    """Train SAC with hindsight goals for ``config.env_steps`` steps in the latent ``table``."""
+    env = LatentGoalEnv(maze, table, config.episode_steps)
+    model = SAC(
+        "MultiInputPolicy",
+        env,
+        learning_rate=config.learning_rate,
+        learning_starts=config.learning_starts,
+        train_freq=config.update_every,
+        batch_size=config.batch_size,
+        gamma=config.gamma,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={
+            "n_sampled_goal": config.relabelled_goals,
+            "goal_selection_strategy": "future",
+        },
+        policy_kwargs={
+            "features_extractor_class": GoalDictExtractor,
+            "features_extractor_kwargs": {"table": table},
+            "net_arch": [config.hidden, config.hidden],
+        },
+        seed=seed,
+        device="cpu",
+    )
+    curve = LearningCurve()
+    marks = checkpoints(config.env_steps, config.curve_points)
+    model.learn(
+        total_timesteps=config.env_steps, callback=CurveCallback(marks, curve, pairs, sac_policy)
+    )
+    return sac_policy(model), curve

@@ -1,0 +1,91 @@
+"""The VAE of RIG (Nair et al., 2018): the representation RIG learns from images alone.
+
+RIG first explores with a simple policy, then fits a VAE to the images it saw and plans in the
+VAE's latent space. Ours is fitted to the offline random walk (the same exploration data the
+other representations get), on one-hot images:
+
+* encoder ``q(z | x)``: φ's architecture (:class:`~pclast_lite.models.CompactEncoder`: the
+  image sum-pooled to five grids, a linear map each, LeakyReLU, a linear layer) with the mean
+  and log-variance of a diagonal Gaussian as output, so that the representations of Table 1
+  differ in their training objective, not in their network;
+* decoder ``p(x | z)``: a hidden layer, then logits on the same five grids, upsampled and summed
+  into 10,000 logits of a categorical over the lit pixel (the exact likelihood of a one-hot
+  image, where a per-pixel Bernoulli would learn "all dark"). The shared coarse grids give both
+  halves the spatial bias a convolutional VAE would have;
+* loss: ``−log p(x | z) + β · KL(q(z | x) ‖ N(0, I))``, the negative ELBO for ``β = 1``.
+
+The representation is the posterior mean, tabulated for all pixels. The paper's RIG keeps
+fine-tuning the VAE on its own rollouts; ours stays frozen after this fit (README, "Deviations").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from pclast_lite.baselines.features import PIXELS, normalise_table
+from pclast_lite.config import RIGConfig
+from pclast_lite.data import TransitionDataset
+from pclast_lite.envs.observation import GRID_SIZE, position_to_index
+from pclast_lite.models import POOL_FACTORS, CompactEncoder
+from pclast_lite.progress import progress
+
+
+class PixelVAE(nn.Module):
+    """A VAE over one-hot images given by their pixel index (see the module docstring)."""
+
+    def __init__(self, latent: int, hidden: int = 256) -> None:
+        super().__init__()
+        self.encoder = CompactEncoder(latent_dim=2 * latent, hidden_dim=hidden)
+        self.decoder_hidden = nn.Sequential(nn.Linear(latent, hidden), nn.ReLU())
+        self.decoder_grids = nn.ModuleList(
+            nn.Linear(hidden, (GRID_SIZE // f) ** 2) for f in POOL_FACTORS
+        )
+
+    def posterior(self, index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Mean and log-variance ``(B, latent)`` of ``q(z | x)`` for pixel indices ``(B,)``."""
+        mean, log_var = self.encoder.forward_indices(index).chunk(2, dim=1)
+        return mean, log_var.clamp(-10.0, 10.0)
+
+    def logits(self, z: torch.Tensor) -> torch.Tensor:
+        """Logits ``(B, 10000)`` of ``p(x | z)`` over the lit pixel."""
+        hidden = self.decoder_hidden(z)
+        total = torch.zeros(z.shape[0], GRID_SIZE, GRID_SIZE)
+        for factor, layer in zip(POOL_FACTORS, self.decoder_grids, strict=True):
+            side = GRID_SIZE // factor
+            grid = layer(hidden).reshape(-1, side, side)
+            total = total + grid.repeat_interleave(factor, 1).repeat_interleave(factor, 2)
+        return total.reshape(-1, PIXELS)
+
+    def loss(self, index: torch.Tensor, beta: float) -> tuple[torch.Tensor, dict[str, float]]:
+        """The β-weighted negative ELBO averaged over the batch, with its two parts."""
+        mean, log_var = self.posterior(index)
+        z = mean + torch.randn_like(mean) * (0.5 * log_var).exp()
+        reconstruction = F.cross_entropy(self.logits(z), index)
+        kl = 0.5 * (mean**2 + log_var.exp() - 1.0 - log_var).sum(dim=1).mean()
+        parts = {"reconstruction": reconstruction.item(), "kl": kl.item()}
+        return reconstruction + beta * kl, parts
+
+
+def train_vae(
+    dataset: TransitionDataset, config: RIGConfig, seed: int
+) -> tuple[np.ndarray, dict[str, float]]:
+    """Fit the VAE to the walk's images; return the normalised mean-code table and last losses."""
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    index = position_to_index(dataset.states)
+    vae = PixelVAE(config.vae_latent)
+    # Fused: the encoder's and decoder's grid layers hold 7M weights between them.
+    optimizer = torch.optim.Adam(vae.parameters(), lr=1e-3, fused=True)
+    parts: dict[str, float] = {}
+    for _ in progress(range(config.vae_steps), config.vae_steps, "VAE"):
+        batch = torch.as_tensor(index[rng.integers(0, len(index), size=config.vae_batch)])
+        loss, parts = vae.loss(batch, config.vae_beta)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    with torch.no_grad():
+        mean, _ = vae.posterior(torch.arange(PIXELS))
+    return normalise_table(mean.numpy(), dataset.maze), parts

@@ -1,0 +1,155 @@
+import json
+
+import pytest
+
+import pclast_lite.sweep as sweep
+from pclast_lite.sweep import (
+    RECORD_KEYS,
+    TABLE1_ROWS,
+    Run,
+    is_finished,
+    load_record,
+    load_records,
+    results_folder,
+    run_one,
+    run_sweep,
+    table1_runs,
+)
+
+
+@pytest.fixture
+def fake_execute(monkeypatch):
+    """Replace training with a cheap stand-in that counts calls and can be told to fail."""
+    calls = []
+    failing = set()
+
+    def execute(run, profile):
+        calls.append(run.run_id)
+        if run.run_id in failing:
+            raise RuntimeError(f"boom in {run.run_id}")
+        return {
+            "metrics": {"success_rate": 10.0 * run.seed, "spl": float("nan")},
+            "curve": {"steps": [1, 2], "success_rate": [0.0, 5.0]},
+            "curve_unit": "environment steps",
+        }
+
+    monkeypatch.setattr(sweep, "execute", execute)
+    monkeypatch.setattr(sweep, "_dataset_sha256", lambda maze: f"sha-of-{maze}")
+    return calls, failing
+
+
+def test_table1_has_the_papers_rows():
+    assert len(TABLE1_ROWS) == 12
+    assert {m for m, _, _ in TABLE1_ROWS.values()} == {"ppo", "cql", "rig"}
+    assert sum(1 for m, _, r in TABLE1_ROWS.values() if m == "ppo" and r == "dense") == 3
+
+
+def test_run_validation_and_ids():
+    run = Run("ppo", "pclast", "dense", "hallway", 2)
+    assert run.run_id == "ppo-pclast-dense-hallway-s2"
+    assert run.row == "PPO + PCLaSt (dense)"
+    with pytest.raises(ValueError, match="not a Table 1 row"):
+        Run("cql", "image", "dense", "hallway", 0)
+    with pytest.raises(ValueError, match="seed"):
+        Run("rig", "vae", "none", "hallway", -1)
+
+
+def test_table1_runs_grid_and_filters():
+    full = table1_runs("full")
+    assert len(full) == 12 * 3 * 3
+    assert len({r.run_id for r in full}) == len(full)
+    assert len(table1_runs("quick")) == 12
+    ppo = table1_runs("full", methods=["ppo"], mazes=["rooms"], seeds=[0])
+    assert [r.row for r in ppo] == [k for k in TABLE1_ROWS if k.startswith("PPO")]
+    assert len(table1_runs("full", representations=["vae"])) == 9
+    with pytest.raises(ValueError, match="no run"):
+        table1_runs("full", methods=["cql"], rewards=["dense"])
+
+
+def test_results_folder_per_profile(tmp_path, monkeypatch):
+    monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
+    assert results_folder("full") == tmp_path / "results" / "table1"
+    assert results_folder("quick") == tmp_path / "results" / "quick" / "table1"
+
+
+def test_record_schema_and_validation(tmp_path, fake_execute):
+    run = Run("cql", "acro", "sparse", "hallway", 1)
+    record = run_one(run, "quick", tmp_path)
+    path = tmp_path / f"{run.run_id}.json"
+    assert set(RECORD_KEYS) <= set(record)
+    assert record["status"] == "ok" and record["error"] is None
+    assert record["metrics"]["spl"] is None  # NaN is stored as JSON null
+    assert record["config"]["method"]["gradient_steps"] == 200
+    assert record["config"]["dataset_sha256"] == "sha-of-hallway"
+    assert "stable-baselines3" in record["versions"]
+    assert load_record(path) == record
+    text = json.loads(path.read_text())
+    text["metrics"]["success_rate"] = 99.0
+    path.write_text(json.dumps(text))
+    with pytest.raises(ValueError, match="checksum"):
+        load_record(path)
+    text["schema_version"] = 99
+    path.write_text(json.dumps(text))
+    with pytest.raises(ValueError, match="schema version"):
+        load_record(path)
+    path.write_text("{not json")
+    with pytest.raises(ValueError, match="not a readable JSON"):
+        load_record(path)
+    assert not is_finished(run, "quick", tmp_path)
+
+
+def test_resume_skips_finished_runs(tmp_path, fake_execute):
+    calls, _ = fake_execute
+    runs = table1_runs("quick", methods=["cql"])
+    first = run_sweep(runs, "quick", tmp_path)
+    assert len(calls) == 3 and all(r["status"] == "ok" for r in first)
+    second = run_sweep(runs, "quick", tmp_path)
+    assert len(calls) == 3
+    assert second == first
+    assert len(load_records("quick", tmp_path)) == 3
+
+
+def test_a_failed_run_is_isolated_and_retried(tmp_path, fake_execute):
+    calls, failing = fake_execute
+    runs = table1_runs("quick", methods=["rig"])
+    failing.add(runs[1].run_id)
+    records = run_sweep(runs, "quick", tmp_path)
+    assert [r["status"] for r in records] == ["ok", "failed", "ok"]
+    assert "boom in" in records[1]["error"] and "RuntimeError" in records[1]["error"]
+    failing.clear()
+    again = run_sweep(runs, "quick", tmp_path)
+    assert calls[-1] == runs[1].run_id and len(calls) == 4
+    assert [r["status"] for r in again] == ["ok", "ok", "ok"]
+
+
+def test_a_changed_config_reruns(tmp_path, fake_execute, monkeypatch):
+    calls, _ = fake_execute
+    runs = table1_runs("quick", methods=["cql"], representations=["image"])
+    run_sweep(runs, "quick", tmp_path)
+    monkeypatch.setattr(sweep, "_dataset_sha256", lambda maze: "another walk")
+    assert not is_finished(runs[0], "quick", tmp_path)
+    run_sweep(runs, "quick", tmp_path)
+    assert len(calls) == 2
+
+
+def test_cli_status_and_run(tmp_path, fake_execute, monkeypatch, capsys):
+    monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
+    argv = ["--profile", "quick", "--methods", "ppo", "--representations", "acro"]
+    assert sweep._main(["status", *argv]) == 0
+    assert capsys.readouterr().out.split() == [
+        "pending",
+        "ppo-acro-dense-hallway-s0",
+        "pending",
+        "ppo-acro-sparse-hallway-s0",
+    ]
+    assert sweep._main(["table1", *argv]) == 0
+    assert "2 of 2 runs ok" in capsys.readouterr().out
+    sweep._main(["status", *argv])
+    assert capsys.readouterr().out.split()[::2] == ["done", "done"]
+    _, failing = fake_execute
+    failing.add("ppo-acro-sparse-hallway-s0")
+    (results_folder("quick") / "ppo-acro-sparse-hallway-s0.json").unlink()
+    assert sweep._main(["table1", *argv]) == 1
+    assert "failed: ppo-acro-sparse-hallway-s0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        sweep._main(["table1", "--jobs", "0"])
