@@ -14,13 +14,10 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
-import torch
-from joblib import Parallel, delayed
 
 from pclast_lite.config import (
     AbstractionConfig,
@@ -31,6 +28,7 @@ from pclast_lite.config import (
     TrainConfig,
 )
 from pclast_lite.data import get_dataset
+from pclast_lite.device import run_parallel
 from pclast_lite.envs.maze import Maze, get_maze
 from pclast_lite.envs.point_maze import SUCCESS_DISTANCE, PointMazeEnv
 from pclast_lite.geometry import GeodesicOracle
@@ -240,12 +238,6 @@ def evaluate_rows(
     return results
 
 
-def _single_threaded_rows(*args: object) -> dict[str, tuple[list[Episode], dict[str, float]]]:
-    # Each worker owns one core; the small matrix products of a solve gain nothing from more.
-    torch.set_num_threads(1)
-    return evaluate_rows(*args)  # type: ignore[arg-type]
-
-
 def evaluate_grid(
     rows: list[str],
     eval_config: EvalConfig,
@@ -262,12 +254,5 @@ def evaluate_grid(
     args = [
         (maze, seed, rows, eval_config, planner_config, abstraction_config) for maze, seed in tasks
     ]
-    if n_jobs == 1:
-        outputs = [evaluate_rows(*a) for a in args]
-    else:
-        with warnings.catch_warnings():
-            # loky retires workers idle for 300 s and warns when it does so with tasks still
-            # queued; a task here takes minutes, the warning is expected and changes nothing.
-            warnings.filterwarnings("ignore", message="A worker stopped", category=UserWarning)
-            outputs = Parallel(n_jobs=n_jobs)(delayed(_single_threaded_rows)(*a) for a in args)
+    outputs = run_parallel(evaluate_rows, args, n_jobs)
     return dict(zip(tasks, outputs, strict=True))

@@ -29,8 +29,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
-from joblib import Parallel, delayed
 
 from pclast_lite.baselines.agent import PolicyAgent, curve_pairs
 from pclast_lite.baselines.cql import train_cql
@@ -50,6 +48,7 @@ from pclast_lite.config import (
     current_profile,
 )
 from pclast_lite.data import get_dataset
+from pclast_lite.device import run_parallel
 from pclast_lite.evaluation import evaluate, evaluation_set, planning_model
 from pclast_lite.io import write_json
 from pclast_lite.report import output_root, versions
@@ -320,12 +319,6 @@ def is_finished(run: Run, profile: str, folder: Path | None = None) -> bool:
     return record["status"] == "ok" and record["config"] == _jsonable(run_config(run, profile))
 
 
-def _single_threaded(run: Run, profile: str, folder: Path) -> dict[str, Any]:
-    # One core per worker: the networks are small and two workers share the machine.
-    torch.set_num_threads(1)
-    return run_one(run, profile, folder)
-
-
 def run_sweep(
     runs: list[Run], profile: str | None = None, folder: Path | None = None, n_jobs: int = 1
 ) -> list[dict[str, Any]]:
@@ -334,11 +327,7 @@ def run_sweep(
     folder = folder or results_folder(profile)
     todo = [run for run in runs if not is_finished(run, profile, folder)]
     todo.sort(key=lambda r: _COST_RANK.get((r.method, r.representation), 2))
-    if n_jobs == 1:
-        for run in todo:
-            run_one(run, profile, folder)
-    elif todo:
-        Parallel(n_jobs=n_jobs)(delayed(_single_threaded)(run, profile, folder) for run in todo)
+    run_parallel(run_one, [(run, profile, folder) for run in todo], n_jobs)
     return [load_record(folder / f"{run.run_id}.json") for run in runs]
 
 
@@ -384,4 +373,8 @@ def _main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(_main())
+    # Workers unpickle the runs and functions by module name; under `python -m` this file is
+    # `__main__`, which a worker cannot import, so call the same code under its real name.
+    from pclast_lite import sweep
+
+    sys.exit(sweep._main())

@@ -126,3 +126,22 @@ def test_quiet_unset_and_progress(monkeypatch, capsys):
     captured = capsys.readouterr()
     assert captured.err == ""
     assert captured.out == ""
+
+
+def _thread_count_and_square(x):
+    import torch
+
+    return torch.get_num_threads(), x * x
+
+
+def test_run_parallel_in_order_and_single_threaded():
+    from pclast_lite.device import run_parallel
+
+    assert [r[1] for r in run_parallel(_thread_count_and_square, [(1,), (2,), (3,)], 1)] == [
+        1,
+        4,
+        9,
+    ]
+    results = run_parallel(_thread_count_and_square, [(i,) for i in range(4)], 2)
+    assert [r[1] for r in results] == [0, 1, 4, 9]
+    assert all(threads == 1 for threads, _ in results)
