@@ -464,6 +464,11 @@ class RIGConfig(_Config):
                 f"learning_starts must be a non-negative int; got {self.learning_starts!r}"
             )
         _positive_float("learning_rate", self.learning_rate)
+        if self.learning_starts < self.episode_steps:
+            raise ValueError(
+                "learning_starts must be at least episode_steps: hindsight goals come from "
+                f"finished episodes; got {self.learning_starts} < {self.episode_steps}"
+            )
         _positive_float("vae_beta", self.vae_beta)
         _unit_interval("gamma", self.gamma)
 

@@ -160,7 +160,7 @@ def test_latent_goal_env_runs_its_full_length():
         ends.append(truncated)
     assert ends == [False, False, False, True]
     expected = -np.linalg.norm(
-        table[int(obs["observation"][0])] - table[int(obs["desired_goal"][0])]
+        env.table[int(obs["observation"][0])] - env.table[int(obs["desired_goal"][0])]
     )
     assert reward == pytest.approx(expected)
 
@@ -171,10 +171,22 @@ def test_latent_goal_env_compute_reward_is_vectorised():
     achieved = np.array([[0.0], [1234.0], [9999.0]])
     desired = np.array([[1.0], [1234.0], [0.0]])
     rewards = env.compute_reward(achieved, desired, [{}] * 3)
-    expected = -np.linalg.norm(table[[0, 1234, 9999]] - table[[1, 1234, 0]], axis=1)
+    expected = -np.linalg.norm(env.table[[0, 1234, 9999]] - env.table[[1, 1234, 0]], axis=1)
     np.testing.assert_allclose(rewards, expected, rtol=1e-6)
     with pytest.raises(ValueError, match="table must have shape"):
         LatentGoalEnv("hallway", np.zeros((5, 2)), episode_steps=10)
+    with pytest.raises(ValueError, match="constant"):
+        LatentGoalEnv("hallway", np.ones((PIXELS, 2)), episode_steps=10)
+
+
+def test_latent_rewards_have_one_scale_for_every_dimension():
+    rng = np.random.default_rng(0)
+    free = np.flatnonzero(HALLWAY.is_free(pixel_positions()))
+    pairs = rng.choice(free, size=(2, 2000))
+    for d in (4, 256):
+        env = LatentGoalEnv("hallway", rng.normal(size=(PIXELS, d)) * 3.0, episode_steps=10)
+        distance = np.linalg.norm(env.table[pairs[0]] - env.table[pairs[1]], axis=1).mean()
+        assert distance == pytest.approx(1.0, rel=0.05), d
 
 
 # --- agent and curves ------------------------------------------------------------------------
@@ -401,6 +413,7 @@ def test_baseline_configs_per_profile(config):
         (RIGConfig, {"env_steps": 1, "learning_starts": -1}, "learning_starts"),
         (RIGConfig, {"env_steps": 1, "vae_latent": 0}, "vae_latent"),
         (RIGConfig, {"env_steps": 1.5}, "env_steps"),
+        (RIGConfig, {"env_steps": 1, "learning_starts": 10, "episode_steps": 20}, "at least"),
     ],
 )
 def test_baseline_configs_reject_bad_values(config, kwargs, match):

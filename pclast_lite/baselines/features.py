@@ -91,7 +91,8 @@ class PixelLinear(nn.Module):
 
     def __init__(self, out_features: int) -> None:
         super().__init__()
-        # nn.Linear's default initialisation for fan-in 10000, so the two are the same model.
+        # nn.Linear's default initialisation for fan-in 10000. (stable-baselines3's orthogonal
+        # initialisation touches nn.Linear layers only, so in PPO this layer keeps this one.)
         bound = 1.0 / math.sqrt(PIXELS)
         self.weight = nn.Parameter(torch.empty(PIXELS, out_features).uniform_(-bound, bound))
         self.bias = nn.Parameter(torch.empty(out_features).uniform_(-bound, bound))

@@ -22,12 +22,18 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pclast_lite.baselines.features import PIXELS, position_index
+from pclast_lite.baselines.features import PIXELS, pixel_positions, position_index
 from pclast_lite.envs.maze import MAX_ACTION, Maze
 from pclast_lite.envs.point_maze import PointMazeEnv
 
-_INDEX = spaces.Box(0.0, float(PIXELS - 1), shape=(1,), dtype=np.float32)
-_ACTIONS = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+def _index_space() -> spaces.Box:
+    return spaces.Box(0.0, float(PIXELS - 1), shape=(1,), dtype=np.float32)
+
+
+def _action_space() -> spaces.Box:
+    # One space per environment: seeding one must not reseed another.
+    return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
 
 def _scaled(action: Any) -> np.ndarray:
@@ -40,7 +46,7 @@ class PairIndexEnv(gym.Env):
     def __init__(self, maze: Maze | str, reward_type: str, episode_steps: int) -> None:
         self.maze_env = PointMazeEnv(maze, reward_type, max_episode_steps=episode_steps)
         self.observation_space = spaces.Box(0.0, float(PIXELS - 1), shape=(2,), dtype=np.float32)
-        self.action_space = _ACTIONS
+        self.action_space = _action_space()
 
     def _observe(self) -> np.ndarray:
         env = self.maze_env
@@ -64,8 +70,10 @@ class LatentGoalEnv(gym.Env):
     """Reward-free goal-conditioned maze for RIG with hindsight goals.
 
     Observation, achieved goal and desired goal are pixel indices ``(1,)``; ``table`` ``(10000, d)``
-    is the representation ``z`` in which :meth:`compute_reward` measures ``−‖z_a − z_d‖``.
-    ``info["is_success"]`` reports the true success for logging only; it never ends an episode.
+    is the representation ``z`` in which :meth:`compute_reward` measures ``−‖z_a − z_d‖``, in
+    units of the mean distance between two random free pixels, so that every representation
+    pays rewards of the same scale whatever its dimension. ``info["is_success"]`` reports the
+    true success for logging only; it never ends an episode.
     """
 
     def __init__(self, maze: Maze | str, table: np.ndarray, episode_steps: int) -> None:
@@ -74,14 +82,23 @@ class LatentGoalEnv(gym.Env):
             raise ValueError(f"table must have shape ({PIXELS}, d); got {table.shape}")
         if not isinstance(episode_steps, int) or episode_steps < 1:
             raise ValueError(f"episode_steps must be a positive int; got {episode_steps!r}")
-        self.table = table
         self.episode_steps = episode_steps
         # The maze env's own truncation is pushed out of the way: this class counts the steps.
         self.maze_env = PointMazeEnv(maze, "sparse", max_episode_steps=10**9)
+        free = np.flatnonzero(self.maze_env.maze.is_free(pixel_positions()))
+        pairs = np.random.default_rng(0).choice(free, size=(2, 4096))
+        scale = float(np.linalg.norm(table[pairs[0]] - table[pairs[1]], axis=1).mean())
+        if not scale > 0:
+            raise ValueError("the representation is constant over the maze; it gives no reward")
+        self.table = table / scale
         self.observation_space = spaces.Dict(
-            {"observation": _INDEX, "achieved_goal": _INDEX, "desired_goal": _INDEX}
+            {
+                "observation": _index_space(),
+                "achieved_goal": _index_space(),
+                "desired_goal": _index_space(),
+            }
         )
-        self.action_space = _ACTIONS
+        self.action_space = _action_space()
         self._steps = 0
 
     def _observe(self) -> dict[str, np.ndarray]:

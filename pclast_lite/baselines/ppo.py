@@ -79,8 +79,10 @@ def train_ppo(
     rollout = config.n_envs * config.n_steps
     total = -(-steps // rollout) * rollout
     curve = LearningCurve()
-    marks = checkpoints(total, config.curve_points)
+    # The last mark is measured after learn() returns: the callback runs before each update.
+    marks = checkpoints(total, config.curve_points)[:-1]
     model.learn(total_timesteps=total, callback=CurveCallback(marks, curve, pairs, ppo_policy))
+    curve.record(model.num_timesteps, ppo_policy(model), pairs)
     return ppo_policy(model), curve, int(model.num_timesteps)
 
 

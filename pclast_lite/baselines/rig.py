@@ -65,8 +65,10 @@ def train_rig(
         device="cpu",
     )
     curve = LearningCurve()
-    marks = checkpoints(config.env_steps, config.curve_points)
+    # The last mark is measured after learn() returns: the callback runs before each update.
+    marks = checkpoints(config.env_steps, config.curve_points)[:-1]
     model.learn(
         total_timesteps=config.env_steps, callback=CurveCallback(marks, curve, pairs, sac_policy)
     )
+    curve.record(model.num_timesteps, sac_policy(model), pairs)
     return sac_policy(model), curve
