@@ -33,7 +33,7 @@ import numpy as np
 from pclast_lite.baselines.agent import PolicyAgent, curve_pairs
 from pclast_lite.baselines.cql import train_cql
 from pclast_lite.baselines.features import PRETRAINED, representation_table
-from pclast_lite.baselines.ppo import train_ppo
+from pclast_lite.baselines.ppo import ppo_steps, train_ppo
 from pclast_lite.baselines.rig import train_rig
 from pclast_lite.baselines.vae import train_vae
 from pclast_lite.config import (
@@ -210,9 +210,8 @@ def execute(run: Run, profile: str) -> dict[str, Any]:
         table = None
     if run.method == "ppo":
         config = PPOConfig.for_profile(profile)
-        steps = config.image_steps if table is None else config.representation_steps
         policy, curve, extra["env_steps"] = train_ppo(
-            run.maze, table, run.reward, steps, config, run.seed, curve_set
+            run.maze, table, run.reward, ppo_steps(table, config), config, run.seed, curve_set
         )
         unit = "environment steps"
     elif run.method == "cql":

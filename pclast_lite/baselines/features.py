@@ -52,15 +52,21 @@ def image_index(images: np.ndarray) -> np.ndarray:
     return flat.argmax(axis=1)
 
 
+def check_table(table: np.ndarray) -> np.ndarray:
+    """``table`` as a float array, after checking it has one row per pixel, ``(10000, d)``."""
+    table = np.asarray(table)
+    if table.ndim != 2 or table.shape[0] != PIXELS:
+        raise ValueError(f"table must have shape ({PIXELS}, d); got {table.shape}")
+    return table
+
+
 def normalise_table(table: np.ndarray, maze: Maze) -> np.ndarray:
     """Centre ``table`` on the free pixels' mean and scale it to unit mean square per dimension.
 
     One scalar scale for all dimensions, so distances keep their geometry (RIG's reward is a
     distance in this space); only the units change, which the networks' initialisation expects.
     """
-    table = np.asarray(table, dtype=np.float64)
-    if table.ndim != 2 or table.shape[0] != PIXELS:
-        raise ValueError(f"table must have shape ({PIXELS}, d); got {table.shape}")
+    table = check_table(table).astype(np.float64)
     free = table[maze.is_free(pixel_positions())]
     centred = table - free.mean(axis=0)
     scale = math.sqrt(
@@ -118,9 +124,7 @@ class PairFeatures(nn.Module):
             self.out_dim = hidden
             self.register_buffer("table", torch.empty(0))
         else:
-            table = np.asarray(table, dtype=np.float32)
-            if table.ndim != 2 or table.shape[0] != PIXELS:
-                raise ValueError(f"table must have shape ({PIXELS}, d); got {table.shape}")
+            table = check_table(table).astype(np.float32)
             self.current = self.goal = None
             self.register_buffer("table", torch.as_tensor(table))
             self.out_dim = 2 * table.shape[1]

@@ -22,7 +22,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pclast_lite.baselines.features import PIXELS, pixel_positions, position_index
+from pclast_lite.baselines.features import PIXELS, check_table, pixel_positions, position_index
 from pclast_lite.envs.maze import MAX_ACTION, Maze
 from pclast_lite.envs.point_maze import PointMazeEnv
 
@@ -77,9 +77,7 @@ class LatentGoalEnv(gym.Env):
     """
 
     def __init__(self, maze: Maze | str, table: np.ndarray, episode_steps: int) -> None:
-        table = np.asarray(table, dtype=np.float64)
-        if table.ndim != 2 or table.shape[0] != PIXELS:
-            raise ValueError(f"table must have shape ({PIXELS}, d); got {table.shape}")
+        table = check_table(table).astype(np.float64)
         if not isinstance(episode_steps, int) or episode_steps < 1:
             raise ValueError(f"episode_steps must be a positive int; got {episode_steps!r}")
         self.episode_steps = episode_steps
