@@ -19,6 +19,7 @@ from pclast_lite.baselines.features import (
     PIXELS,
     PairFeatures,
     PairIndexExtractor,
+    PixelAdam,
     PixelLinear,
     image_index,
     normalise_table,
@@ -80,6 +81,41 @@ def test_pixel_linear_equals_dense_layer_on_one_hot_images():
     index = torch.tensor([0, 17, 9999, 4242])
     images = torch.nn.functional.one_hot(index, PIXELS).float()
     torch.testing.assert_close(lookup(index), dense(images))
+
+
+def _train_pixel_layer(optimizer_class, index_batches, **kwargs):
+    torch.manual_seed(0)
+    layer = PixelLinear(3)
+    optimizer = optimizer_class(layer.parameters(), lr=0.01, **kwargs)
+    for index in index_batches:
+        optimizer.zero_grad()
+        (layer(index) ** 2).sum().backward()
+        optimizer.step()
+    return layer
+
+
+def test_pixel_adam_is_adam_when_every_row_has_a_gradient():
+    every_pixel = [torch.arange(PIXELS)] * 5
+    lazy = _train_pixel_layer(PixelAdam, every_pixel, eps=1e-5)
+    dense = _train_pixel_layer(torch.optim.Adam, every_pixel, eps=1e-5)
+    torch.testing.assert_close(lazy.weight, dense.weight)
+    torch.testing.assert_close(lazy.bias, dense.bias)
+
+
+def test_pixel_adam_leaves_untouched_rows_alone():
+    torch.manual_seed(0)
+    start = PixelLinear(3).weight.detach().clone()
+    batches = [torch.tensor([1, 2]), torch.tensor([2, 5])]
+    lazy = _train_pixel_layer(PixelAdam, batches).weight.detach()
+    dense = _train_pixel_layer(torch.optim.Adam, batches).weight.detach()
+    touched = torch.zeros(PIXELS, dtype=torch.bool)
+    touched[[1, 2, 5]] = True
+    torch.testing.assert_close(lazy[~touched], start[~touched], rtol=0, atol=0)
+    assert (lazy[touched] != start[touched]).all()
+    # Row 2 saw a gradient at both steps: both rules give it the same two Adam steps.
+    torch.testing.assert_close(lazy[2], dense[2])
+    # Row 1 saw one; dense Adam keeps moving it on momentum at the second step, the lazy rule not.
+    assert not torch.allclose(lazy[1], dense[1])
 
 
 def test_pair_features_table_and_learned():

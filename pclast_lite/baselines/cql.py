@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,7 +32,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from pclast_lite.baselines.agent import LearningCurve, Policy, checkpoints
-from pclast_lite.baselines.features import PairFeatures
+from pclast_lite.baselines.features import PairFeatures, PixelAdam
 from pclast_lite.config import CQLConfig
 from pclast_lite.data import TransitionDataset
 from pclast_lite.envs.maze import MAX_ACTION
@@ -129,11 +128,6 @@ class Actor(nn.Module):
         return torch.tanh(self.head(features)[:, :2])
 
 
-def _adam(parameters: Iterable[nn.Parameter], lr: float) -> torch.optim.Adam:
-    # The fused kernel updates the image rows' 5M first-layer weights several times faster.
-    return torch.optim.Adam(parameters, lr=lr, fused=True)
-
-
 class CQL:
     """The learner: twin critics, targets, actor and temperature, updated by :meth:`update`.
 
@@ -151,8 +145,10 @@ class CQL:
         self.actor = Actor(n, config.hidden)
         self.log_alpha = torch.zeros((), requires_grad=True)
         critic_parameters = [*self.encoder.parameters(), *self.critics.parameters()]
-        self.critic_optimizer = _adam(critic_parameters, config.critic_lr)
-        self.actor_optimizer = _adam(self.actor.parameters(), config.actor_lr)
+        self.critic_optimizer = PixelAdam(critic_parameters, lr=config.critic_lr)
+        self.actor_optimizer = torch.optim.Adam(
+            self.actor.parameters(), lr=config.actor_lr, fused=True
+        )
         self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=config.actor_lr)
 
     @staticmethod

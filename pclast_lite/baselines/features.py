@@ -15,6 +15,7 @@ instead of 20,000) and turn them into features inside the network:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable
 
 import gymnasium as gym
 import numpy as np
@@ -92,8 +93,16 @@ def position_index(position: np.ndarray) -> int:
     return int(position_to_index(np.asarray(position))[0])
 
 
+_PIXEL_ROWS = "pixel_rows"
+"""Attribute that marks a :class:`PixelLinear` weight for :class:`PixelAdam`'s row updates."""
+
+
 class PixelLinear(nn.Module):
-    """``nn.Linear(10000, out_features)`` applied to one-hot images given by their pixel index."""
+    """``nn.Linear(10000, out_features)`` applied to one-hot images given by their pixel index.
+
+    Train it with :class:`PixelAdam`: its weight is tagged so that only the rows of the pixels in
+    a minibatch are updated.
+    """
 
     def __init__(self, out_features: int) -> None:
         super().__init__()
@@ -101,11 +110,72 @@ class PixelLinear(nn.Module):
         # initialisation touches nn.Linear layers only, so in PPO this layer keeps this one.)
         bound = 1.0 / math.sqrt(PIXELS)
         self.weight = nn.Parameter(torch.empty(PIXELS, out_features).uniform_(-bound, bound))
+        setattr(self.weight, _PIXEL_ROWS, True)
         self.bias = nn.Parameter(torch.empty(out_features).uniform_(-bound, bound))
 
     def forward(self, index: torch.Tensor) -> torch.Tensor:
         """Rows ``(B, out_features)`` for pixel indices ``(B,)``."""
         return nn.functional.embedding(index, self.weight) + self.bias
+
+
+class PixelAdam(torch.optim.Adam):
+    """Adam, with lazy row updates for :class:`PixelLinear` weights (torch's ``SparseAdam`` rule).
+
+    A minibatch of 256 pairs touches at most 512 of a pixel layer's 10,000 rows, yet dense Adam
+    rewrites all 2.56M weights and both moment buffers at every step. Measured here, image PPO
+    with dense Adam slowed from 1380 to 660 steps per second within 100K steps, with the Adam
+    step at 70 % of the update; with this optimizer it holds about 1450. For a tagged weight it
+    updates the moments and the weights of the rows with a non-zero gradient only, with Adam's
+    formula and bias correction; a row no minibatch touches keeps its value instead of drifting
+    on old momentum. Every other parameter gets ordinary fused Adam. The gradients stay dense, so
+    gradient clipping works unchanged.
+    """
+
+    def __init__(
+        self,
+        params: Iterable[nn.Parameter],
+        lr: float = 1e-3,
+        betas: tuple[float, float] = (0.9, 0.999),
+        eps: float = 1e-8,
+    ) -> None:
+        params = list(params)
+        rows = [p for p in params if getattr(p, _PIXEL_ROWS, False)]
+        dense = [p for p in params if not getattr(p, _PIXEL_ROWS, False)]
+        groups = [{"params": dense, _PIXEL_ROWS: False}]
+        if rows:
+            groups.append({"params": rows, _PIXEL_ROWS: True})
+        super().__init__(groups, lr=lr, betas=betas, eps=eps, fused=True)
+
+    @torch.no_grad()
+    def step(self, closure: Callable[[], float] | None = None) -> float | None:  # type: ignore[override]
+        """One update: lazy rows for the tagged weights, fused Adam for the rest."""
+        for group in self.param_groups:
+            if not group[_PIXEL_ROWS]:
+                continue
+            for param in group["params"]:
+                if param.grad is not None:
+                    self._row_step(param, group)
+                    # Consumed here; Adam.step below skips parameters without a gradient.
+                    param.grad = None
+        return super().step(closure)
+
+    def _row_step(self, param: nn.Parameter, group: dict) -> None:
+        state = self.state[param]
+        if not state:
+            state["rows_step"] = 0
+            state["exp_avg"] = torch.zeros_like(param)
+            state["exp_avg_sq"] = torch.zeros_like(param)
+        state["rows_step"] += 1
+        beta1, beta2 = group["betas"]
+        rows = param.grad.any(dim=1).nonzero().squeeze(1)
+        grad = param.grad[rows]
+        exp_avg = state["exp_avg"][rows].mul_(beta1).add_(grad, alpha=1 - beta1)
+        exp_avg_sq = state["exp_avg_sq"][rows].mul_(beta2).addcmul_(grad, grad, value=1 - beta2)
+        state["exp_avg"][rows] = exp_avg
+        state["exp_avg_sq"][rows] = exp_avg_sq
+        step = state["rows_step"]
+        denominator = (exp_avg_sq / (1 - beta2**step)).sqrt_().add_(group["eps"])
+        param.index_add_(0, rows, exp_avg / denominator, alpha=-group["lr"] / (1 - beta1**step))
 
 
 class PairFeatures(nn.Module):

@@ -16,7 +16,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from pclast_lite.baselines.agent import CurveCallback, LearningCurve, Policy, checkpoints
-from pclast_lite.baselines.features import PairIndexExtractor
+from pclast_lite.baselines.features import PairIndexExtractor, PixelAdam
 from pclast_lite.baselines.goal_env import PairIndexEnv
 from pclast_lite.config import PPOConfig
 from pclast_lite.envs.maze import Maze
@@ -71,9 +71,10 @@ def train_ppo(
             # Image features are already one hidden layer (the lookup plus ReLU).
             "net_arch": [hidden] if table is None else [hidden, hidden],
             "activation_fn": torch.nn.ReLU,
-            # stable-baselines3's PPO default eps, plus the fused kernel: the image rows' first
-            # layer has 5M weights, and the unfused Adam step would dominate the update.
-            "optimizer_kwargs": {"eps": 1e-5, "fused": True},
+            # The image rows' first layer has 5M weights; PixelAdam updates only the rows of the
+            # pixels in each minibatch. eps is stable-baselines3's PPO default.
+            "optimizer_class": PixelAdam,
+            "optimizer_kwargs": {"eps": 1e-5},
         },
     )
     rollout = config.n_envs * config.n_steps
