@@ -448,8 +448,9 @@ class RIGConfig(_Config):
     vae_batch: int = 256
     """Images per VAE step."""
 
-    vae_beta: float = 1.0
-    """Weight of the VAE's KL term."""
+    vae_beta: float = 0.1
+    """Weight of the VAE's KL term. Not 1: for a one-hot image the ELBO is −log(free pixels)
+    with or without a code, and at 1 the VAE collapsed here (KL 0.06 nats, no position)."""
 
     curve_points: int = 10
     """Evaluations along training that make the learning curve."""

@@ -365,8 +365,10 @@ def test_vae_learns_the_pixel(hallway_walk):
     config = RIGConfig(env_steps=1, vae_steps=300, vae_batch=128, vae_latent=4)
     table, losses = train_vae(hallway_walk, config, seed=0)
     assert table.shape == (PIXELS, 4)
-    # Chance level of the categorical likelihood is log(10000) ≈ 9.2 nats.
-    assert losses["reconstruction"] < 9.0
+    # The walk visits 2678 pixels, log 2678 ≈ 7.9 nats: a collapsed VAE (as at β = 1, measured
+    # 7.6 nats and KL 0.18) reconstructs at about that level and its code carries nothing.
+    assert losses["reconstruction"] < 5.0, losses
+    assert losses["kl"] > 2.0, losses
     # The code must know where the pixel is: neighbours are nearer than random pairs.
     rng = np.random.default_rng(1)
     visited = np.unique(position_to_index(hallway_walk.states))

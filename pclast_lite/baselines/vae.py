@@ -12,7 +12,12 @@ other representations get), on one-hot images:
   into 10,000 logits of a categorical over the lit pixel (the exact likelihood of a one-hot
   image, where a per-pixel Bernoulli would learn "all dark"). The shared coarse grids give both
   halves the spatial bias a convolutional VAE would have;
-* loss: ``−log p(x | z) + β · KL(q(z | x) ‖ N(0, I))``, the negative ELBO for ``β = 1``.
+* loss: ``−log p(x | z) + β · KL(q(z | x) ‖ N(0, I))``, a β-VAE with ``β = 0.1``. The plain
+  ELBO (``β = 1``) gains nothing from a code here: with ``N`` equally likely free pixels the best
+  ELBO is ``−log N`` both for a perfect code (reconstruction 0, KL ``log N``) and for none
+  (reconstruction ``log N``, KL 0), and on Hallway the β = 1 fit collapsed to the second (KL
+  0.06 nats after 3000 steps). At ``β = 0.1`` the code identifies the pixel (reconstruction
+  0.27 nats), which is what RIG needs from it.
 
 The representation is the posterior mean, tabulated for all pixels. The paper's RIG keeps
 fine-tuning the VAE on its own rollouts; ours stays frozen after this fit (README, "Deviations").
