@@ -50,7 +50,7 @@ class DataConfig(_Config):
 
     def __post_init__(self) -> None:
         _positive_int("num_transitions", self.num_transitions)
-        _seed("seed", self.seed)
+        _non_negative_int("seed", self.seed)
 
     @classmethod
     def for_profile(cls, profile: str | None = None) -> DataConfig:
@@ -130,7 +130,7 @@ class TrainConfig(_Config):
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "log_every"):
             _positive_int(name, getattr(self, name))
-        _seed("seed", self.seed)
+        _non_negative_int("seed", self.seed)
         _positive_float("lr", self.lr)
 
     @classmethod
@@ -159,7 +159,7 @@ class ProbeConfig(_Config):
     def __post_init__(self) -> None:
         _positive_int("steps", self.steps)
         _positive_int("batch_size", self.batch_size)
-        _seed("seed", self.seed)
+        _non_negative_int("seed", self.seed)
         _positive_float("lr", self.lr)
 
     @classmethod
@@ -191,7 +191,7 @@ class AbstractionConfig(_Config):
             )
         if not 0.0 < self.nucleus <= 1.0:
             raise ValueError(f"nucleus must be in (0, 1]; got {self.nucleus!r}")
-        _seed("seed", self.seed)
+        _non_negative_int("seed", self.seed)
 
 
 SOLVER_NAMES = ("cem", "adam")
@@ -269,10 +269,10 @@ class EvalConfig(_Config):
         if not self.training_seeds:
             raise ValueError("training_seeds must name at least one seed")
         for seed in self.training_seeds:
-            _seed("training_seeds entry", seed)
+            _non_negative_int("training_seeds entry", seed)
         if not self.mazes or not all(isinstance(m, str) for m in self.mazes):
             raise ValueError(f"mazes must name at least one maze; got {self.mazes!r}")
-        _seed("pair_seed", self.pair_seed)
+        _non_negative_int("pair_seed", self.pair_seed)
         if not isinstance(self.budget_factor, float) or self.budget_factor < 1.0:
             raise ValueError(f"budget_factor must be a float >= 1; got {self.budget_factor!r}")
         if not isinstance(self.budget_extra, int) or self.budget_extra < 0:
@@ -477,7 +477,7 @@ class RIGConfig(_Config):
             _positive_int(name, getattr(self, name))
         _positive_int("vae_hidden", self.vae_hidden)
         _positive_float("vae_lr", self.vae_lr)
-        _seed("learning_starts", self.learning_starts)
+        _non_negative_int("learning_starts", self.learning_starts)
         _positive_float("learning_rate", self.learning_rate)
         if self.learning_starts < self.episode_steps:
             raise ValueError(
@@ -500,7 +500,7 @@ def _positive_int(name: str, value: Any) -> None:
         raise ValueError(f"{name} must be a positive int; got {value!r}")
 
 
-def _seed(name: str, value: Any) -> None:
+def _non_negative_int(name: str, value: Any) -> None:
     if not isinstance(value, int) or isinstance(value, bool) or value < 0:
         raise ValueError(f"{name} must be a non-negative int; got {value!r}")
 
