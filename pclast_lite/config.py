@@ -378,6 +378,11 @@ class CQLConfig(_Config):
     conservative_samples: int = 4
     """Actions per state, per source (uniform, π at s, π at s'), in the log-sum-exp (paper: 10)."""
 
+    entropy_in_target: bool = False
+    """Back up SAC's entropy bonus ``−α log π`` in the Bellman target. Off by default, as in the
+    CQL authors' ``ConservativeSAC``: with a reward of 1 that ends the episode, the bonus earned
+    on every step of the ``1 / (1 − γ)``-step horizon outweighs reaching the goal."""
+
     relabel_next: float = 0.2
     """Share of goals set to the transition's own next state (reward 1)."""
 
@@ -399,6 +404,9 @@ class CQLConfig(_Config):
             raise ValueError(f"conservative_weight must be a float >= 0; got {weight!r}")
         for name in ("gamma", "tau"):
             _unit_interval(name, getattr(self, name))
+        if not isinstance(self.entropy_in_target, bool):
+            value = self.entropy_in_target
+            raise ValueError(f"entropy_in_target must be True or False; got {value!r}")
         for name in ("relabel_next", "relabel_future"):
             value = getattr(self, name)
             if not isinstance(value, float) or not 0.0 <= value <= 1.0:

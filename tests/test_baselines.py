@@ -334,6 +334,29 @@ def test_conservative_term_pushes_unseen_actions_down(hallway_walk):
     assert logged > opposite + 0.5
 
 
+@pytest.mark.parametrize("entropy_in_target", [False, True])
+def test_bellman_target(hallway_walk, entropy_in_target):
+    """r + γ (1 − r) Q̄(x', g, a'), minus γ (1 − r) α log π(a') only if the entropy is backed up."""
+    torch.manual_seed(0)
+    config = CQLConfig(gradient_steps=1, hidden=16, entropy_in_target=entropy_in_target)
+    learner = CQL(_positions_table(), config)
+    for head in learner.targets:
+        torch.nn.init.zeros_(head[-1].weight)
+        torch.nn.init.constant_(head[-1].bias, 3.0)
+    batch = RelabelledWalk(hallway_walk, config).sample(256, np.random.default_rng(0))
+    assert 0 < batch.reward.sum() < len(batch.reward)
+    features = learner.encoder(batch.following, batch.goal)
+    alpha = torch.tensor(0.5)
+    torch.manual_seed(1)
+    target = learner.bellman_target(batch, features, alpha)
+    torch.manual_seed(1)
+    _, logp = learner.actor(features)
+    bonus = -alpha * logp[:, 0] if entropy_in_target else torch.zeros_like(batch.reward)
+    expected = batch.reward + 0.99 * (1.0 - batch.reward) * (3.0 + bonus)
+    torch.testing.assert_close(target, expected)
+    assert torch.all(target[batch.reward == 1.0] == 1.0)
+
+
 def test_cql_image_rows_share_one_encoder(hallway_walk):
     learner = CQL(None, CQLConfig(gradient_steps=1, hidden=8))
     before = learner.encoder.current.weight.detach().clone()
@@ -515,6 +538,7 @@ def test_baseline_full_budgets():
         (CQLConfig, {"gradient_steps": -3}, "gradient_steps"),
         (CQLConfig, {"gradient_steps": 1, "conservative_weight": -1.0}, "conservative_weight"),
         (CQLConfig, {"gradient_steps": 1, "conservative_weight": 5}, "conservative_weight"),
+        (CQLConfig, {"gradient_steps": 1, "entropy_in_target": 1}, "entropy_in_target"),
         (RIGConfig, {"env_steps": 1, "learning_starts": -1}, "learning_starts"),
         (RIGConfig, {"env_steps": 1, "vae_latent": 0}, "vae_latent"),
         (RIGConfig, {"env_steps": 1.5}, "env_steps"),

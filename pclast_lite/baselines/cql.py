@@ -7,8 +7,15 @@ the SAC-based variant of the CQL paper, written compactly so that it runs on a C
   goal is ``x_{t+1}`` itself (share ``relabel_next``), a later state ``x_{t+k}`` with
   ``k ~ Geometric(1 − γ)`` (``relabel_future``) or a random state of the walk (the rest); the
   reward is the maze's sparse reward ``1[‖x_{t+1} − g‖ < 0.03]``, which also ends the episode;
-* **critics**: twin ``Q(x, g, a)`` with Polyak-averaged targets and the soft Bellman target
-  ``r + γ (1 − done) (min_i Q̄_i(x', g, a') − α log π(a'|x', g))``;
+* **critics**: twin ``Q(x, g, a)`` with Polyak-averaged targets and the Bellman target
+  ``r + γ (1 − done) min_i Q̄_i(x', g, a')``, ``a' ~ π(·|x', g)``. SAC's soft target also adds
+  ``−α log π(a'|x', g)``; ours leaves it out by default (``entropy_in_target``), as the CQL
+  authors' ``ConservativeSAC`` does. With it, our critics learned that *not* reaching the goal
+  pays: a near-uniform policy earns about ``α · 1.3`` per step, which over the ``1/(1 − γ)``
+  = 100-step horizon is worth far more than the goal's reward of 1, after which the episode
+  ends. Measured on CQL + PCLaSt, Hallway, seed 0, 20K updates: with the bonus the critics
+  valued the walk's transitions at 10-13 and those that reach the goal at about 2; the policy
+  solved 1 % of the 100 pairs; without it, 29 %;
 * **the conservative term** per critic: ``w · (log Σ_a exp Q(x, g, a) − Q(x, g, a_data))``, the
   log-sum-exp estimated by importance sampling from uniform actions and from π at ``x`` and
   ``x'`` (``conservative_samples`` each);
@@ -188,18 +195,26 @@ class CQL:
         )
         return (torch.logsumexp(stacked, dim=2) - math.log(3 * n) - data_q).mean()
 
+    @torch.no_grad()
+    def bellman_target(
+        self, batch: GoalBatch, following_features: torch.Tensor, alpha: torch.Tensor
+    ) -> torch.Tensor:
+        """The critics' regression target ``(B,)`` for ``batch`` (see the module docstring)."""
+        following, following_logp = self.actor(following_features)
+        target_features = self.target_encoder(batch.following, batch.goal)
+        next_q = self._q(self.targets, target_features, following[:, 0]).min(dim=0).values
+        if self.config.entropy_in_target:
+            next_q = next_q - alpha * following_logp[:, 0]
+        # The sparse reward is 1 exactly at the goal, which also ends the episode.
+        return batch.reward + self.config.gamma * (1.0 - batch.reward) * next_q
+
     def update(self, batch: GoalBatch) -> dict[str, float]:
         """One gradient step of critics, actor and temperature; returns the losses."""
         config = self.config
         alpha = self.log_alpha.exp().detach()
         with torch.no_grad():
             following_features = self.encoder(batch.following, batch.goal)
-            following, following_logp = self.actor(following_features)
-            target_features = self.target_encoder(batch.following, batch.goal)
-            target_q = self._q(self.targets, target_features, following[:, 0]).min(dim=0).values
-            soft_q = target_q - alpha * following_logp[:, 0]
-            # The sparse reward is 1 exactly at the goal, which also ends the episode.
-            y = batch.reward + config.gamma * (1.0 - batch.reward) * soft_q
+            y = self.bellman_target(batch, following_features, alpha)
         features = self.encoder(batch.current, batch.goal)
         data_q = self._q(self.critics, features, batch.action)
         bellman = F.mse_loss(data_q, y.expand_as(data_q))
