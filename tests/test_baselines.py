@@ -352,7 +352,7 @@ def test_bellman_target(hallway_walk, entropy_in_target):
     torch.manual_seed(1)
     _, logp = learner.actor(features)
     bonus = -alpha * logp[:, 0] if entropy_in_target else torch.zeros_like(batch.reward)
-    expected = batch.reward + 0.99 * (1.0 - batch.reward) * (3.0 + bonus)
+    expected = batch.reward + config.gamma * (1.0 - batch.reward) * (3.0 + bonus)
     torch.testing.assert_close(target, expected)
     assert torch.all(target[batch.reward == 1.0] == 1.0)
 
