@@ -2,22 +2,16 @@
 Latent States* (ICML 2024).
 
 Importing the package registers the maze environments with Gymnasium (see
-:mod:`pclast_lite.envs`). The public API is re-exported here; see the README section
-"Using pclast_lite".
+:mod:`pclast_lite.envs`). The public API is re-exported here (see the README section "Using
+pclast_lite"); everything but the environments is imported on first use, so that light
+commands such as ``python -m pclast_lite.reproduce --help`` never wait for torch.
 """
 
-from pclast_lite.config import (
-    PROFILES,
-    AbstractionConfig,
-    DataConfig,
-    EvalConfig,
-    ModelConfig,
-    PlannerConfig,
-    ProbeConfig,
-    TrainConfig,
-    current_profile,
-)
-from pclast_lite.data import TransitionDataset, collect, get_dataset, load, save
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from pclast_lite.envs import (
     ENV_IDS,
     HALLWAY,
@@ -33,17 +27,124 @@ from pclast_lite.envs import (
     position_to_pixel,
     render_observations,
 )
-from pclast_lite.evaluation import evaluate, evaluation_set, planning_model
-from pclast_lite.geometry import GeodesicOracle
-from pclast_lite.hierarchy import build_hierarchy, mapped_walk
-from pclast_lite.metrics import kmeans
-from pclast_lite.planner import Planner
-from pclast_lite.seeding import seed_everything
-from pclast_lite.training import PclastModel, TrainResult, get_model
+
+_LAZY: dict[str, str] = {
+    "AbstractionConfig": "pclast_lite.config",
+    "CQLConfig": "pclast_lite.config",
+    "DEFAULT_PROFILE": "pclast_lite.config",
+    "DataConfig": "pclast_lite.config",
+    "EvalConfig": "pclast_lite.config",
+    "ModelConfig": "pclast_lite.config",
+    "PPOConfig": "pclast_lite.config",
+    "PROFILES": "pclast_lite.config",
+    "PlannerConfig": "pclast_lite.config",
+    "ProbeConfig": "pclast_lite.config",
+    "RIGConfig": "pclast_lite.config",
+    "Settings": "pclast_lite.config",
+    "TrainConfig": "pclast_lite.config",
+    "current_profile": "pclast_lite.config",
+    "TransitionDataset": "pclast_lite.data",
+    "collect": "pclast_lite.data",
+    "get_dataset": "pclast_lite.data",
+    "load": "pclast_lite.data",
+    "save": "pclast_lite.data",
+    "GeodesicOracle": "pclast_lite.geometry",
+    "Agent": "pclast_lite.harness",
+    "Episode": "pclast_lite.harness",
+    "EvaluationSet": "pclast_lite.harness",
+    "evaluate": "pclast_lite.harness",
+    "evaluation_set": "pclast_lite.harness",
+    "build_hierarchy": "pclast_lite.hierarchy",
+    "mapped_walk": "pclast_lite.hierarchy",
+    "kmeans": "pclast_lite.metrics",
+    "PclastModel": "pclast_lite.models",
+    "Planner": "pclast_lite.planner",
+    "seed_everything": "pclast_lite.seeding",
+    "TrainResult": "pclast_lite.training",
+    "get_model": "pclast_lite.training",
+    "planning_model": "pclast_lite.training",
+}
+"""Public names imported on first access, and the module each comes from."""
+
+if TYPE_CHECKING:  # for type checkers and editors, which do not run __getattr__
+    from pclast_lite.config import (
+        DEFAULT_PROFILE,
+        PROFILES,
+        AbstractionConfig,
+        CQLConfig,
+        DataConfig,
+        EvalConfig,
+        ModelConfig,
+        PlannerConfig,
+        PPOConfig,
+        ProbeConfig,
+        RIGConfig,
+        Settings,
+        TrainConfig,
+        current_profile,
+    )
+    from pclast_lite.data import (
+        TransitionDataset,
+        collect,
+        get_dataset,
+        load,
+        save,
+    )
+    from pclast_lite.geometry import (
+        GeodesicOracle,
+    )
+    from pclast_lite.harness import (
+        Agent,
+        Episode,
+        EvaluationSet,
+        evaluate,
+        evaluation_set,
+    )
+    from pclast_lite.hierarchy import (
+        build_hierarchy,
+        mapped_walk,
+    )
+    from pclast_lite.metrics import (
+        kmeans,
+    )
+    from pclast_lite.models import (
+        PclastModel,
+    )
+    from pclast_lite.planner import (
+        Planner,
+    )
+    from pclast_lite.seeding import (
+        seed_everything,
+    )
+    from pclast_lite.training import (
+        TrainResult,
+        get_model,
+        planning_model,
+    )
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name, or a submodule (``pclast_lite.data``), on first access."""
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    try:
+        return importlib.import_module(f"{__name__}.{name}")
+    except ModuleNotFoundError as error:
+        if error.name != f"{__name__}.{name}":
+            raise
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "DEFAULT_PROFILE",
     "ENV_IDS",
     "HALLWAY",
     "MAX_ACTION",
@@ -53,16 +154,23 @@ __all__ = [
     "SPIRAL",
     "SUCCESS_DISTANCE",
     "AbstractionConfig",
+    "Agent",
+    "CQLConfig",
     "DataConfig",
+    "Episode",
     "EvalConfig",
+    "EvaluationSet",
     "GeodesicOracle",
     "Maze",
     "ModelConfig",
+    "PPOConfig",
     "PclastModel",
     "Planner",
     "PlannerConfig",
     "PointMazeEnv",
     "ProbeConfig",
+    "RIGConfig",
+    "Settings",
     "TrainConfig",
     "TrainResult",
     "TransitionDataset",

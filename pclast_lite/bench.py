@@ -1,25 +1,35 @@
-"""Micro-benchmarks: ``python -m pclast_lite.bench env`` and ``python -m pclast_lite.bench cql``.
+"""Micro-benchmarks: ``python -m pclast_lite.bench env | cql | threads``.
 
 ``env`` prints raw maze steps per second, Gymnasium ``env.step`` calls per second, the time to
 collect a 500K-transition dataset, and observation rendering throughput, per preset maze.
 ``cql`` prints the milliseconds per update of our CQL on one thread (as in a sweep worker), at
 d3rlpy's default sizes and at the sweep's, the measurement behind the README's library choice.
+``threads`` times a training step, a planning step and a sweep run's CQL update with one torch
+thread and with one per core, each alone and beside another CPU-bound process: the measurement
+behind the default of :func:`pclast_lite.device.thread_count`.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
 import time
+from collections.abc import Callable
 
 import numpy as np
+import torch
 
 from pclast_lite.baselines.cql import CQL, RelabelledWalk
 from pclast_lite.baselines.features import PIXELS
-from pclast_lite.config import CQLConfig
+from pclast_lite.config import CQLConfig, ModelConfig, PlannerConfig, Settings
 from pclast_lite.data import collect
-from pclast_lite.device import one_thread
+from pclast_lite.device import one_thread, torch_threads
 from pclast_lite.envs import HALLWAY, PRESETS, PointMazeEnv, render_observations
+from pclast_lite.models import PclastModel
+from pclast_lite.planner import Planner
+from pclast_lite.training import sample_batch, training_step
 
 
 def bench_env(num_transitions: int = 500_000) -> list[dict[str, float | str]]:
@@ -63,7 +73,7 @@ def bench_cql(updates: int = 100) -> list[dict[str, float | str]]:
     """
     dataset = collect(HALLWAY, 20_000, seed=0)
     rng = np.random.default_rng(0)
-    sweep = CQLConfig.for_profile("full")
+    sweep = Settings.for_profile().cql
     d3rlpy_sizes = CQLConfig(gradient_steps=1, hidden=256, conservative_samples=10)
     settings = (
         ("d3rlpy's defaults (2 x 256, 10 samples), 64-d input", 32, d3rlpy_sizes),
@@ -88,13 +98,90 @@ def bench_cql(updates: int = 100) -> list[dict[str, float | str]]:
     return rows
 
 
+BUSY_LOOP = "while True: pass"
+"""What the competing process runs: one core's worth of pure-Python work."""
+
+
+def _workloads(repeats: int) -> dict[str, Callable[[], None]]:
+    """Each workload is one unit of heavy work at the full profile's sizes, ``repeats`` times."""
+    dataset = collect(HALLWAY, 20_000, seed=0)
+    rng = np.random.default_rng(0)
+    model_config = ModelConfig()
+    model = PclastModel(model_config)
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+
+    def train_steps() -> None:
+        for _ in range(repeats):
+            batch = sample_batch(len(dataset), model_config, 512, rng)
+            loss, _ = training_step(model, dataset, batch)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+
+    planner = Planner(model.eval(), PlannerConfig(), levels=1, cost="pclast", seed=0)
+    planner.reset(dataset.observations(np.array([0]))[0])
+    images = dataset.observations(np.arange(1, repeats + 1))
+
+    def plan_steps() -> None:
+        for image in images:
+            planner.act(image)
+
+    cql_config = Settings.for_profile().cql
+    table = rng.normal(size=(PIXELS, 32)).astype(np.float32)
+    learner, walk = CQL(table, cql_config), RelabelledWalk(dataset, cql_config)
+
+    def cql_updates() -> None:
+        for _ in range(repeats):
+            learner.update(walk.sample(cql_config.batch_size, rng))
+
+    return {"training step": train_steps, "planning step": plan_steps, "sweep update": cql_updates}
+
+
+def bench_threads(repeats: int = 20, cores: int | None = None) -> list[dict[str, float | str]]:
+    """Milliseconds per unit of each workload with 1 and ``cores`` threads, alone and loaded.
+
+    "Loaded" runs it beside a child process spinning on one core (:data:`BUSY_LOOP`), as when
+    a notebook runs while another job or test suite does.
+    """
+    cores = cores or os.cpu_count() or 1
+    workloads = _workloads(repeats)
+    counts = sorted({1, cores})
+    rows: list[dict[str, float | str]] = []
+    for name, work in workloads.items():
+        row: dict[str, float | str] = {"workload": name}
+        for loaded in (False, True):
+            busy = subprocess.Popen([sys.executable, "-c", BUSY_LOOP]) if loaded else None
+            try:
+                for count in counts:
+                    with torch_threads(count):
+                        work()  # warm-up: first calls allocate
+                        start = time.perf_counter()
+                        work()
+                    key = f"{count}_threads_{'loaded' if loaded else 'alone'}_ms"
+                    row[key] = 1000 * (time.perf_counter() - start) / repeats
+            finally:
+                if busy is not None:
+                    busy.kill()
+                    busy.wait()
+        rows.append(row)
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(description="pclast_lite micro-benchmarks")
-    parser.add_argument("what", choices=["env", "cql"])
+    parser.add_argument("what", choices=["env", "cql", "threads"])
     parser.add_argument("--transitions", type=int, default=500_000)
     parser.add_argument("--updates", type=int, default=100)
+    parser.add_argument("--repeats", type=int, default=20, help="units per threads measurement")
     args = parser.parse_args(argv)
+    if args.what == "threads":
+        rows = bench_threads(args.repeats)
+        keys = [k for k in rows[0] if k != "workload"]
+        print(f"{'ms per unit':14}" + "".join(f"{k.removesuffix('_ms'):>20}" for k in keys))
+        for row in rows:
+            print(f"{row['workload']:14}" + "".join(f"{row[k]:20.1f}" for k in keys))
+        return 0
     if args.what == "cql":
         for row in bench_cql(args.updates):
             print(f"{row['setting']:55} {row['ms_per_update']:6.1f} ms per update")

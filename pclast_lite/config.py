@@ -1,33 +1,61 @@
-"""Profiles and per-stage configuration.
+"""Profiles, per-stage configuration and the one :class:`Settings` object that holds them all.
 
 ``PCLAST_PROFILE`` chooses the profile: ``full`` (the paper's protocol; the default) or ``quick``
-(small sizes for tests). Each stage has one frozen dataclass; a profile changes sizes only.
+(small sizes for tests). Each stage has one frozen dataclass whose defaults are the paper's
+settings where it states them; a profile changes sizes only, and every size a profile sets is
+in :data:`PROFILE_SIZES`, the one table of profiles. :meth:`Settings.for_profile` builds every
+stage's configuration from it once, and that object is passed down to whatever runs a stage.
 """
 
 from __future__ import annotations
 
+import math
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
-PROFILES = ("full", "quick")
+PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
+    "full": {
+        "data": {"num_transitions": 500_000},
+        "train": {"steps": 5000},
+        "probe": {"steps": 8000},
+        "eval": {"pairs": 100, "training_seeds": (0, 1, 2)},
+        "ppo": {"image_steps": 1_000_000, "representation_steps": 100_000},
+        "cql": {"gradient_steps": 20_000},
+        "rig": {"env_steps": 50_000},
+        "planning_data": {"num_transitions": 500_000},
+        "planning_train": {"steps": 5000},
+    },
+    "quick": {
+        "data": {"num_transitions": 100_000},
+        "train": {"steps": 1000},
+        "probe": {"steps": 2000},
+        "eval": {"pairs": 50, "training_seeds": (0,), "mazes": ("hallway",)},
+        "ppo": {"image_steps": 4096, "representation_steps": 4096, "curve_points": 2},
+        "cql": {"gradient_steps": 200, "curve_points": 2},
+        "rig": {"env_steps": 1500, "learning_starts": 500, "vae_steps": 200, "curve_points": 2},
+        # The planner's model is the full one in every profile: a 1000-step model cannot plan
+        # (README, "Deviations"), so quick trims mazes, seeds and pairs instead.
+        "planning_data": {"num_transitions": 500_000},
+        "planning_train": {"steps": 5000},
+    },
+}
+"""The profiles: for each, the fields each stage's configuration sets away from its defaults."""
+
+PROFILES = tuple(PROFILE_SIZES)
 """The accepted values of ``PCLAST_PROFILE``."""
+
+DEFAULT_PROFILE = PROFILES[0]
+"""The profile when ``PCLAST_PROFILE`` is unset: the paper's protocol. Its figures and results
+are the committed ones; any other profile writes beneath a folder named after itself."""
 
 
 def current_profile() -> str:
-    """The profile named by ``PCLAST_PROFILE`` (``full`` when unset)."""
-    value = os.environ.get("PCLAST_PROFILE", "full").strip().lower() or "full"
+    """The profile named by ``PCLAST_PROFILE`` (:data:`DEFAULT_PROFILE` when unset or empty)."""
+    value = os.environ.get("PCLAST_PROFILE", "").strip().lower() or DEFAULT_PROFILE
     if value not in PROFILES:
         raise ValueError(f"PCLAST_PROFILE must be one of {PROFILES}; got {value!r}")
     return value
-
-
-def _resolve(profile: str | None) -> str:
-    if profile is None:
-        return current_profile()
-    if profile not in PROFILES:
-        raise ValueError(f"profile must be one of {PROFILES}; got {profile!r}")
-    return profile
 
 
 class _Config:
@@ -51,12 +79,6 @@ class DataConfig(_Config):
     def __post_init__(self) -> None:
         _positive_int("num_transitions", self.num_transitions)
         _non_negative_int("seed", self.seed)
-
-    @classmethod
-    def for_profile(cls, profile: str | None = None) -> DataConfig:
-        """The paper's 500K transitions in ``full``; 100K in ``quick``."""
-        sizes = {"full": 500_000, "quick": 100_000}
-        return cls(num_transitions=sizes[_resolve(profile)])
 
 
 @dataclass(frozen=True)
@@ -106,6 +128,8 @@ class ModelConfig(_Config):
             _positive_int(name, getattr(self, name))
         for name in ("map_hidden", "map_dim", "d_m", "forward_hidden"):
             _positive_int(name, getattr(self, name))
+        for name in ("mse_weight", "ce_weight"):
+            _non_negative_float(name, getattr(self, name))
 
 
 @dataclass(frozen=True)
@@ -133,12 +157,6 @@ class TrainConfig(_Config):
         _non_negative_int("seed", self.seed)
         _positive_float("lr", self.lr)
 
-    @classmethod
-    def for_profile(cls, profile: str | None = None) -> TrainConfig:
-        """5000 steps in ``full`` (about 4 minutes per maze on 2 CPU cores), 1000 in ``quick``."""
-        steps = {"full": 5000, "quick": 1000}
-        return cls(steps=steps[_resolve(profile)])
-
 
 @dataclass(frozen=True)
 class ProbeConfig(_Config):
@@ -161,12 +179,6 @@ class ProbeConfig(_Config):
         _positive_int("batch_size", self.batch_size)
         _non_negative_int("seed", self.seed)
         _positive_float("lr", self.lr)
-
-    @classmethod
-    def for_profile(cls, profile: str | None = None) -> ProbeConfig:
-        """8000 steps in ``full`` (about 20 s), 2000 in ``quick``."""
-        steps = {"full": 8000, "quick": 2000}
-        return cls(steps=steps[_resolve(profile)])
 
 
 @dataclass(frozen=True)
@@ -273,20 +285,12 @@ class EvalConfig(_Config):
         if not self.mazes or not all(isinstance(m, str) for m in self.mazes):
             raise ValueError(f"mazes must name at least one maze; got {self.mazes!r}")
         _non_negative_int("pair_seed", self.pair_seed)
-        if not isinstance(self.budget_factor, float) or self.budget_factor < 1.0:
-            raise ValueError(f"budget_factor must be a float >= 1; got {self.budget_factor!r}")
+        if not isinstance(self.budget_factor, float) or not 1.0 <= self.budget_factor < math.inf:
+            raise ValueError(
+                f"budget_factor must be a finite float >= 1; got {self.budget_factor!r}"
+            )
         if not isinstance(self.budget_extra, int) or self.budget_extra < 0:
             raise ValueError(f"budget_extra must be a non-negative int; got {self.budget_extra!r}")
-
-    @classmethod
-    def for_profile(cls, profile: str | None = None) -> EvalConfig:
-        """``full``: 100 pairs, 3 training seeds, 3 mazes; ``quick``: 50 pairs, 1 seed, Hallway.
-
-        The paper averages over 5 seeds; 3 fit this machine's budget (README, "Deviations").
-        """
-        if _resolve(profile) == "full":
-            return cls(pairs=100, training_seeds=(0, 1, 2))
-        return cls(pairs=50, training_seeds=(0,), mazes=("hallway",))
 
 
 @dataclass(frozen=True)
@@ -338,13 +342,6 @@ class PPOConfig(_Config):
                 f"batch_size must be at most n_envs · n_steps, the transitions of one rollout; "
                 f"got {self.batch_size} > {self.n_envs} · {self.n_steps}"
             )
-
-    @classmethod
-    def for_profile(cls, profile: str | None = None) -> PPOConfig:
-        """``full``: the paper's 1M image / 100K representation steps; ``quick``: 4096 each."""
-        if _resolve(profile) == "full":
-            return cls(image_steps=1_000_000, representation_steps=100_000)
-        return cls(image_steps=4096, representation_steps=4096, curve_points=2)
 
 
 @dataclass(frozen=True)
@@ -398,10 +395,8 @@ class CQLConfig(_Config):
         _positive_int("curve_points", self.curve_points)
         for name in ("critic_lr", "actor_lr"):
             _positive_float(name, getattr(self, name))
-        weight = self.conservative_weight
         # 0 is allowed: CQL without its conservative term is plain offline SAC, the ablation.
-        if not isinstance(weight, float) or not weight >= 0.0:
-            raise ValueError(f"conservative_weight must be a float >= 0; got {weight!r}")
+        _non_negative_float("conservative_weight", self.conservative_weight)
         for name in ("gamma", "tau"):
             _unit_interval(name, getattr(self, name))
         if not isinstance(self.entropy_in_target, bool):
@@ -416,13 +411,6 @@ class CQLConfig(_Config):
                 "relabel_next + relabel_future must be at most 1 (the rest are random goals); "
                 f"got {self.relabel_next} + {self.relabel_future}"
             )
-
-    @classmethod
-    def for_profile(cls, profile: str | None = None) -> CQLConfig:
-        """``full``: 20K updates; ``quick``: 200."""
-        if _resolve(profile) == "full":
-            return cls(gradient_steps=20_000)
-        return cls(gradient_steps=200, curve_points=2)
 
 
 @dataclass(frozen=True)
@@ -495,12 +483,86 @@ class RIGConfig(_Config):
         _positive_float("vae_beta", self.vae_beta)
         _unit_interval("gamma", self.gamma)
 
+
+@dataclass(frozen=True)
+class Settings:
+    """Every stage's configuration for one profile; build it with :meth:`for_profile`.
+
+    A function that runs a stage takes that stage's configuration; one that runs several (a
+    sweep run, a notebook's grid of planners) takes this object, so the profile is expanded
+    into configurations once, here, and travels as configurations, never as a name.
+    """
+
+    profile: str
+    """The profile these settings were built for (recorded with every result)."""
+
+    data: DataConfig
+    """The offline walk of the representation notebooks (01-03)."""
+
+    model: ModelConfig
+    """The networks of φ, f_AC, ψ, δ and the probe (the same in every profile)."""
+
+    train: TrainConfig
+    """Joint training of the representation notebooks' models."""
+
+    probe: ProbeConfig
+    """The probe fitted on frozen φ."""
+
+    planning_data: DataConfig
+    """The walk of the planners' and baselines' models and of their abstractions."""
+
+    planning_train: TrainConfig
+    """Training of the planners' and baselines' models; its seed is set per training seed."""
+
+    abstraction: AbstractionConfig
+    """The abstraction levels of the n-level planner."""
+
+    planner: PlannerConfig
+    """The low-level planner."""
+
+    eval: EvalConfig
+    """The harness: evaluation pairs, step budget, mazes and training seeds."""
+
+    ppo: PPOConfig
+    """The PPO rows of Table 1."""
+
+    cql: CQLConfig
+    """The CQL rows of Table 1."""
+
+    rig: RIGConfig
+    """The RIG rows of Table 1."""
+
     @classmethod
-    def for_profile(cls, profile: str | None = None) -> RIGConfig:
-        """``full``: 50K environment steps (25K updates); ``quick``: 1500 and a 200-step VAE."""
-        if _resolve(profile) == "full":
-            return cls(env_steps=50_000)
-        return cls(env_steps=1500, learning_starts=500, vae_steps=200, curve_points=2)
+    def for_profile(cls, profile: str | None = None) -> Settings:
+        """The settings of ``profile`` (default: ``PCLAST_PROFILE``), from :data:`PROFILE_SIZES`."""
+        profile = current_profile() if profile is None else profile
+        if profile not in PROFILES:
+            raise ValueError(f"profile must be one of {PROFILES}; got {profile!r}")
+        sizes = PROFILE_SIZES[profile]
+        return cls(
+            profile=profile,
+            data=DataConfig(**sizes["data"]),
+            model=ModelConfig(**sizes.get("model", {})),
+            train=TrainConfig(**sizes["train"]),
+            probe=ProbeConfig(**sizes["probe"]),
+            planning_data=DataConfig(**sizes["planning_data"]),
+            planning_train=TrainConfig(**sizes["planning_train"]),
+            abstraction=AbstractionConfig(**sizes.get("abstraction", {})),
+            planner=PlannerConfig(**sizes.get("planner", {})),
+            eval=EvalConfig(**sizes["eval"]),
+            ppo=PPOConfig(**sizes["ppo"]),
+            cql=CQLConfig(**sizes["cql"]),
+            rig=RIGConfig(**sizes["rig"]),
+        )
+
+    @property
+    def output_subfolder(self) -> str:
+        """Where under ``figures/`` and ``results/`` this profile writes (the default: nowhere)."""
+        return "" if self.profile == DEFAULT_PROFILE else self.profile
+
+    def planning_train_for(self, seed: int) -> TrainConfig:
+        """:attr:`planning_train` with the training seed ``seed``."""
+        return replace(self.planning_train, seed=seed)
 
 
 def _positive_int(name: str, value: Any) -> None:
@@ -514,8 +576,19 @@ def _non_negative_int(name: str, value: Any) -> None:
 
 
 def _positive_float(name: str, value: Any) -> None:
-    if not isinstance(value, float) or not value > 0:
-        raise ValueError(f"{name} must be a positive float; got {value!r}")
+    if not isinstance(value, float) or not 0.0 < value < math.inf:
+        raise ValueError(f"{name} must be a positive, finite float; got {value!r}")
+
+
+def _non_negative_float(name: str, value: Any) -> None:
+    if not isinstance(value, float) or not 0.0 <= value < math.inf:
+        raise ValueError(f"{name} must be a non-negative, finite float; got {value!r}")
+
+
+def expect_type(name: str, value: Any, kind: type) -> None:
+    """Raise ``TypeError`` unless ``value`` is a ``kind`` (a configuration passed by mistake)."""
+    if not isinstance(value, kind):
+        raise TypeError(f"{name} must be a {kind.__name__}; got {type(value).__name__} {value!r}")
 
 
 def _unit_interval(name: str, value: Any) -> None:

@@ -8,9 +8,11 @@ multi-step inverse model (paper eq. 1) and the contrastive map (eq. 3-6) draw pa
 avoid. Datasets hold positions only; observation images are rendered on demand, in batches.
 
 Files are compressed ``.npz`` with arrays ``states`` and ``actions`` and a JSON ``meta`` record
-(schema version, maze, its dynamics fingerprint, seed, size, SHA-256 of the arrays). They are
-written atomically and validated on load; :func:`get_dataset` caches them by (maze layout, maze
-dynamics, size, seed), so a walk collected by older stepping code is never reused.
+(schema version, maze, its dynamics fingerprint, seed, size, SHA-256 of the arrays, and a SHA-256
+of the record itself, so that an edited seed or size is caught too). They are written atomically
+and validated on load; :func:`get_dataset` caches them by (maze layout, maze dynamics, size, seed)
+and checks that the file it finds is the walk it was asked for, so a walk collected by older
+stepping code, or a file copied over another, is never reused.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from pclast_lite.config import DataConfig
+from pclast_lite.config import DataConfig, expect_type
 from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze
 from pclast_lite.envs.observation import (
     GRID_SIZE,
@@ -32,9 +34,9 @@ from pclast_lite.envs.observation import (
     position_to_index,
     render_observations,
 )
-from pclast_lite.io import arrays_sha256, atomic_write
+from pclast_lite.io import arrays_sha256, atomic_write, json_sha256
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 """Version of the dataset file layout; :func:`load` refuses any other."""
 
 POLICY = "uniform random actions in [-0.2, 0.2]^2, one walk from a uniform free start"
@@ -118,6 +120,7 @@ def save(dataset: TransitionDataset, path: str | Path) -> Path:
         "policy": POLICY,
         "sha256": dataset.sha256,
     }
+    meta["meta_sha256"] = json_sha256(meta)
 
     def write(handle: Any) -> None:
         np.savez_compressed(
@@ -161,6 +164,12 @@ def load(path: str | Path, maze: Maze | str | None = None) -> TransitionDataset:
         raise ValueError(
             f"{path} has schema version {version!r}; this pclast_lite reads version "
             f"{SCHEMA_VERSION}. Delete the file to collect it again."
+        )
+    body = {k: v for k, v in meta.items() if k != "meta_sha256"}
+    if meta.get("meta_sha256") != json_sha256(body):
+        raise ValueError(
+            f"{path}: meta record checksum mismatch; its maze, seed or size was edited "
+            "or the file is corrupt"
         )
     n = meta.get("num_transitions")
     if states.dtype != np.float64 or actions.dtype != np.float64:
@@ -225,10 +234,18 @@ def get_dataset(
     that fails validation is an error, not silently replaced.
     """
     maze = get_maze(maze)
-    config = config or DataConfig.for_profile()
+    config = DataConfig.for_profile() if config is None else config
+    expect_type("config", config, DataConfig)
     path = dataset_path(maze, config.num_transitions, config.seed, root)
     if path.exists():
-        return load(path, maze=maze)
+        dataset = load(path, maze=maze)
+        if (len(dataset), dataset.seed) != (config.num_transitions, config.seed):
+            raise ValueError(
+                f"{path} holds {len(dataset)} transitions with seed {dataset.seed}, not the "
+                f"requested {config.num_transitions} with seed {config.seed}: another walk was "
+                "saved under this name. Delete the file to collect the requested one."
+            )
+        return dataset
     dataset = collect(maze, config.num_transitions, config.seed)
     save(dataset, path)
     return dataset

@@ -26,7 +26,7 @@ import numpy as np
 from pclast_lite.config import AbstractionConfig
 from pclast_lite.data import TransitionDataset
 from pclast_lite.metrics import kmeans
-from pclast_lite.training import PclastModel
+from pclast_lite.models import PclastModel
 
 
 def transition_counts(labels: np.ndarray, k: int) -> np.ndarray:
@@ -103,15 +103,19 @@ class AbstractLevel:
         squared = ((mapped[:, None, :] - self.centroids[None, :, :]) ** 2).sum(axis=2)
         return squared.argmin(axis=1)
 
+    def path(self, source: int, target: int) -> list[int] | None:
+        """The Dijkstra shortest path of nodes from ``source`` to ``target``; ``None`` if none."""
+        try:
+            return [int(node) for node in nx.dijkstra_path(self.graph, source, target, "weight")]
+        except nx.NetworkXNoPath:
+            return None
+
     def next_hop(self, source: int, target: int) -> int | None:
         """The node after ``source`` on the shortest path to ``target``; ``None`` if unreachable."""
         if source == target:
             return target
-        try:
-            path = nx.dijkstra_path(self.graph, source, target, weight="weight")
-        except nx.NetworkXNoPath:
-            return None
-        return int(path[1])
+        path = self.path(source, target)
+        return None if path is None else path[1]
 
     def waypoint(self, current: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, int]:
         """Paper Algorithm 2 on PcLast states ``(map_dim,)``: the waypoint and its node.

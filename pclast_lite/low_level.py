@@ -18,14 +18,14 @@ predictive control the first action is executed and the rest warm-starts the nex
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import torch
 
 from pclast_lite.config import PlannerConfig
 from pclast_lite.envs.maze import MAX_ACTION
-from pclast_lite.training import PclastModel
+from pclast_lite.models import PclastModel
 
 
 def rollout(model: PclastModel, start: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
@@ -87,6 +87,50 @@ def _initial_mean(config: PlannerConfig, warm_start: torch.Tensor | None) -> tor
     return warm_start.detach().clone()
 
 
+@dataclass
+class CEMIteration:
+    """One refit of CEM: the samples, their costs, the elites and the refitted Gaussian."""
+
+    samples: torch.Tensor
+    """Candidate action sequences ``(samples, horizon, 2)``, clipped to the action box."""
+
+    costs: torch.Tensor
+    """Their costs ``(samples,)``."""
+
+    elites: torch.Tensor
+    """The ``elites`` cheapest sequences ``(elites, horizon, 2)``."""
+
+    mean: torch.Tensor
+    """Mean of the elites ``(horizon, 2)``: the next iteration's mean."""
+
+    std: torch.Tensor
+    """Standard deviation of the elites ``(horizon, 2)``: the next iteration's."""
+
+
+@torch.inference_mode()
+def cem_iterations(
+    objective: Objective,
+    config: PlannerConfig,
+    generator: torch.Generator,
+    warm_start: torch.Tensor | None = None,
+) -> Iterator[CEMIteration]:
+    """The loop of paper Algorithm 3, one :class:`CEMIteration` per refit (``iterations`` in all).
+
+    Starts from ``warm_start`` (or zeros) with standard deviation ``config.init_std``; samples
+    are clipped to the action box.
+    """
+    mean = _initial_mean(config, warm_start)
+    std = torch.full_like(mean, config.init_std)
+    shape = (config.samples, config.horizon, 2)
+    for _ in range(config.iterations):
+        noise = torch.randn(shape, generator=generator)
+        actions = (mean + std * noise).clamp(-MAX_ACTION, MAX_ACTION)
+        costs = objective(actions)
+        elites = actions[costs.topk(config.elites, largest=False).indices]
+        mean, std = elites.mean(dim=0), elites.std(dim=0)
+        yield CEMIteration(actions, costs, elites, mean, std)
+
+
 @torch.inference_mode()
 def cem(
     objective: Objective,
@@ -96,20 +140,13 @@ def cem(
 ) -> torch.Tensor:
     """Paper Algorithm 3: an action sequence ``(horizon, 2)`` after ``iterations`` refits.
 
-    Starts from ``warm_start`` (or zeros) with standard deviation ``config.init_std``; samples
-    are clipped to the action box. The output is drawn from the final Gaussian, as the paper
-    does (``config.sample_output``), or is its mean.
+    The output is drawn from the final Gaussian, as the paper does (``config.sample_output``),
+    or is its mean.
     """
-    mean = _initial_mean(config, warm_start)
-    std = torch.full_like(mean, config.init_std)
-    shape = (config.samples, config.horizon, 2)
-    for _ in range(config.iterations):
-        noise = torch.randn(shape, generator=generator)
-        actions = (mean + std * noise).clamp(-MAX_ACTION, MAX_ACTION)
-        elites = actions[objective(actions).topk(config.elites, largest=False).indices]
-        mean, std = elites.mean(dim=0), elites.std(dim=0)
+    *_, last = cem_iterations(objective, config, generator, warm_start)
+    mean = last.mean
     if config.sample_output:
-        mean = mean + std * torch.randn(mean.shape, generator=generator)
+        mean = mean + last.std * torch.randn(mean.shape, generator=generator)
     return mean.clamp(-MAX_ACTION, MAX_ACTION)
 
 

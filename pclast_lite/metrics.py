@@ -24,7 +24,7 @@ from scipy.stats import spearmanr
 from sklearn.cluster import KMeans
 
 from pclast_lite.config import ProbeConfig
-from pclast_lite.device import DEVICE
+from pclast_lite.device import DEVICE, with_threads
 from pclast_lite.envs.maze import Maze
 from pclast_lite.envs.observation import GRID_SIZE, pixel_center, position_to_index
 from pclast_lite.geometry import (
@@ -140,6 +140,7 @@ def probe_rmse(predicted: np.ndarray, true: np.ndarray) -> float:
     return float(np.sqrt(np.mean(error**2)) / PIXEL)
 
 
+@with_threads
 def fit_probe(latents: np.ndarray, positions: np.ndarray, config: ProbeConfig) -> Probe:
     """Fit a fresh :class:`~pclast_lite.models.Probe` from frozen latents to positions.
 

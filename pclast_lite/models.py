@@ -8,6 +8,9 @@
 * probe: ŝ -> true position, to measure what φ knows (paper Appendix, "Latent Representation
   Quality").
 
+:class:`PclastModel` holds all five for one maze, with NumPy conveniences for analysis;
+:mod:`pclast_lite.training` trains and caches it.
+
 Two encoders: :class:`CompactEncoder` (the default; a linear first layer that, on one-hot
 images, is an embedding lookup) and :class:`MixerEncoder` (the paper's 2-layer MLP-Mixer).
 """
@@ -15,12 +18,16 @@ images, is an embedding lookup) and :class:`MixerEncoder` (the paper's 2-layer M
 from __future__ import annotations
 
 from itertools import pairwise
+from typing import Any
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-from pclast_lite.envs.observation import GRID_SIZE
+from pclast_lite.config import ModelConfig
+from pclast_lite.device import DEVICE, torch_threads
+from pclast_lite.envs.observation import GRID_SIZE, position_to_index, render_observations
 
 IMAGE_PIXELS = GRID_SIZE * GRID_SIZE
 
@@ -209,3 +216,77 @@ class Probe(nn.Module):
     def forward(self, s: torch.Tensor) -> torch.Tensor:
         """Predicted positions ``(B, 2)``."""
         return self.net(s)
+
+
+def _float32(array: np.ndarray) -> torch.Tensor:
+    # Latents from NumPy or scikit-learn (k-means centres) are often float64; the nets are not.
+    return torch.as_tensor(np.asarray(array, dtype=np.float32), device=DEVICE)
+
+
+class PclastModel(nn.Module):
+    """φ, f_AC, ψ, δ and the probe for one maze, with NumPy conveniences for analysis.
+
+    The torch modules are the attributes ``encoder``, ``inverse``, ``map``, ``forward_model``
+    and ``probe``; the methods below run them in evaluation mode without gradients.
+    """
+
+    def __init__(self, config: ModelConfig) -> None:
+        super().__init__()
+        self.config = config
+        if config.encoder == "compact":
+            self.encoder: nn.Module = CompactEncoder(config.latent_dim)
+        else:
+            self.encoder = MixerEncoder(config.latent_dim)
+        self.inverse = InverseModel(
+            config.latent_dim,
+            config.k_max,
+            config.k_embedding,
+            config.inverse_hidden,
+            config.action_bins,
+        )
+        self.map = PclastMap(config.latent_dim, config.map_hidden, config.map_dim)
+        self.forward_model = ForwardModel(config.latent_dim, config.forward_hidden)
+        self.probe = Probe(config.latent_dim)
+
+    def encode_batch(self, states: np.ndarray) -> torch.Tensor:
+        """φ of the one-hot observations of positions ``(B, 2)``, as a tensor (with gradients)."""
+        if isinstance(self.encoder, CompactEncoder):
+            index = torch.as_tensor(position_to_index(states), device=DEVICE)
+            return self.encoder.forward_indices(index)
+        return self.encoder(torch.as_tensor(render_observations(states), device=DEVICE))
+
+    @torch.no_grad()
+    def _batched(self, fn: Any, *arrays: np.ndarray, batch: int = 4096) -> np.ndarray:
+        was_training = self.training
+        self.eval()
+        try:
+            with torch_threads():
+                parts = [
+                    fn(*(a[i : i + batch] for a in arrays)) for i in range(0, len(arrays[0]), batch)
+                ]
+        finally:
+            self.train(was_training)
+        return torch.cat(parts).cpu().numpy()
+
+    def encode_positions(self, positions: np.ndarray) -> np.ndarray:
+        """φ of the observations of positions ``(n, 2)``: latents ``(n, latent_dim)``."""
+        positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+        return self._batched(self.encode_batch, positions)
+
+    def encode_images(self, images: np.ndarray) -> np.ndarray:
+        """φ of observation images ``(n, 1, 100, 100)`` of any content."""
+        return self._batched(lambda x: self.encoder(torch.as_tensor(x, device=DEVICE)), images)
+
+    def map_latents(self, latents: np.ndarray) -> np.ndarray:
+        """ψ of latents ``(n, latent_dim)``: PcLast states ``(n, map_dim)``."""
+        return self._batched(lambda s: self.map(_float32(s)), latents)
+
+    def predict(self, latents: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Mean of δ's prediction of the next latent, ``(n, latent_dim)``."""
+        return self._batched(
+            lambda s, a: self.forward_model(_float32(s), _float32(a))[0], latents, actions
+        )
+
+    def probe_positions(self, latents: np.ndarray) -> np.ndarray:
+        """The probe's estimate of the true position from latents, ``(n, 2)``."""
+        return self._batched(lambda s: self.probe(_float32(s)), latents)

@@ -22,7 +22,7 @@ import torch
 from pclast_lite.config import PlannerConfig
 from pclast_lite.hierarchy import Hierarchy
 from pclast_lite.low_level import SOLVERS, AcroCost, Cost, PclastCost, latent_objective
-from pclast_lite.training import PclastModel
+from pclast_lite.models import PclastModel
 
 COSTS = ("pclast", "acro")
 """The accepted low-level costs."""
@@ -32,8 +32,9 @@ class Planner:
     """An n-level MPC agent over a trained :class:`PclastModel`.
 
     ``levels`` is the paper's n: 1 for the low-level planner alone, 2..len(hierarchy)+1 for the
-    hierarchy. Timings of every step are kept in :attr:`high_level_seconds` and
-    :attr:`low_level_seconds`.
+    hierarchy. After each :meth:`act`, :attr:`step_parts` holds the seconds it spent encoding the
+    observation, searching the graphs for a waypoint and solving the low-level problem (the
+    harness averages them per episode).
     """
 
     def __init__(
@@ -62,8 +63,7 @@ class Planner:
         self.cost = cost
         self.generator = torch.Generator().manual_seed(seed)
         self.solve = SOLVERS[config.solver]
-        self.high_level_seconds: list[float] = []
-        self.low_level_seconds: list[float] = []
+        self.step_parts: dict[str, float] = {}
         self._goal_latent: torch.Tensor | None = None
         self._goal_mapped: np.ndarray | None = None
         self._plan: torch.Tensor | None = None
@@ -91,23 +91,26 @@ class Planner:
         """The action ``(2,)`` for the current observation image ``(1, 100, 100)``."""
         if self._goal_latent is None or self._goal_mapped is None:
             raise RuntimeError("call reset(goal_image) before act()")
+        begin = time.perf_counter()
         latent = self._encode(observation)
         mapped = self._mapped(latent)
-        # The high-level time is the graph search alone, as the paper's timing compares.
-        start = time.perf_counter()
+        encoded = time.perf_counter()
         target = self._goal_mapped
         if self.levels > 1 and self.hierarchy is not None:
             target = self.hierarchy.waypoint(mapped, target, self.levels)
-        middle = time.perf_counter()
+        searched = time.perf_counter()
         if self.cost == "acro":
             cost: Cost = AcroCost(self._goal_latent)
         else:
             cost = PclastCost(self.model, torch.as_tensor(target, dtype=torch.float32))
         objective = latent_objective(self.model, latent, cost)
         plan = self.solve(objective, self.config, self.generator, self._plan)
-        end = time.perf_counter()
-        self.high_level_seconds.append(middle - start)
-        self.low_level_seconds.append(end - middle)
+        solved = time.perf_counter()
+        self.step_parts = {
+            "encode": encoded - begin,
+            "search": searched - encoded,
+            "solve": solved - searched,
+        }
         # Receding horizon: shift the sequence by one step and repeat the last action.
         self._plan = torch.cat([plan[1:], plan[-1:]])
         return plan[0].double().numpy()

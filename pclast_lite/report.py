@@ -3,8 +3,9 @@
 Figures go to ``figures/NN_name.png`` and numbers to ``results/NN_name.json`` under the output
 root: ``PCLAST_OUTPUT_DIR`` if set, else the nearest folder at or above the working directory
 that holds a ``pyproject.toml`` (the repository when a notebook runs from ``notebooks/``), else
-the working directory. Runs in a profile other than ``full`` write to ``figures/<profile>/`` and
-``results/<profile>/`` so that they never overwrite the committed full-profile results.
+the working directory. Runs in a profile other than the default write to ``figures/<profile>/``
+and ``results/<profile>/`` (:attr:`Settings.output_subfolder`), so that they never overwrite the
+committed results of the paper's protocol. :func:`results_dir` is the one place that rule lives.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from typing import Any
 
 import matplotlib.figure
 
-from pclast_lite.config import current_profile
+from pclast_lite.config import Settings
 from pclast_lite.io import atomic_write, write_json
 
 _NAME = re.compile(r"^\d\d_[a-z0-9_]+$")
@@ -34,10 +35,18 @@ def output_root() -> Path:
     return cwd
 
 
-def _folder(kind: str) -> Path:
-    profile = current_profile()
-    folder = output_root() / kind
-    return folder if profile == "full" else folder / profile
+def _folder(kind: str, settings: Settings) -> Path:
+    return output_root() / kind / settings.output_subfolder
+
+
+def results_dir(settings: Settings) -> Path:
+    """``results/`` of ``settings``' profile: where notebooks and the sweep write their records."""
+    return _folder("results", settings)
+
+
+def figures_dir(settings: Settings) -> Path:
+    """``figures/`` of ``settings``' profile."""
+    return _folder("figures", settings)
 
 
 def _check_name(name: str) -> None:
@@ -47,10 +56,10 @@ def _check_name(name: str) -> None:
         )
 
 
-def save_figure(fig: matplotlib.figure.Figure, name: str) -> Path:
-    """Save ``fig`` as ``figures/<name>.png`` atomically and return the path."""
+def save_figure(fig: matplotlib.figure.Figure, name: str, settings: Settings) -> Path:
+    """Save ``fig`` as ``figures/<name>.png`` of ``settings``' profile, atomically."""
     _check_name(name)
-    path = _folder("figures") / f"{name}.png"
+    path = figures_dir(settings) / f"{name}.png"
     return atomic_write(
         path, lambda handle: fig.savefig(handle, format="png", dpi=110, bbox_inches="tight")
     )
@@ -78,6 +87,7 @@ def versions() -> dict[str, str]:
 
 def save_results(
     name: str,
+    settings: Settings,
     metrics: dict[str, Any],
     config: dict[str, Any],
     seeds: list[int],
@@ -87,11 +97,11 @@ def save_results(
     _check_name(name)
     record = {
         "name": name,
-        "profile": current_profile(),
+        "profile": settings.profile,
         "seeds": list(seeds),
         "config": config,
         "metrics": metrics,
         "seconds": round(float(seconds), 3),
         "versions": versions(),
     }
-    return write_json(_folder("results") / f"{name}.json", record)
+    return write_json(results_dir(settings) / f"{name}.json", record)

@@ -1,12 +1,15 @@
-"""Run every notebook top to bottom, in order, in place: ``python -m pclast_lite.reproduce``.
+"""Run the notebooks top to bottom, in order, and save them with their new outputs in place.
 
-Each notebook runs in a fresh kernel with ``PCLAST_PROFILE`` set to the chosen profile (default
-``full``) and ``PCLAST_QUIET=1`` (no progress bars in committed outputs), from the ``notebooks/``
-folder. Its metadata gets a ``pclast_lite`` record: profile, seconds, date and package versions.
+Each notebook runs in a fresh kernel from the notebooks folder, with PCLAST_PROFILE set to the
+chosen profile and PCLAST_QUIET=1 (no progress bars in saved outputs). Its metadata gets a
+"pclast_lite" record: the profile, the seconds it took, the date and the package versions.
 
-    python -m pclast_lite.reproduce                  # all notebooks, full profile
-    python -m pclast_lite.reproduce --only 00 02     # notebooks 00 and 02
-    python -m pclast_lite.reproduce --profile quick
+This REWRITES the tracked notebook files: their committed outputs are replaced by this run's.
+
+examples:
+  python -m pclast_lite.reproduce                  every notebook, full profile
+  python -m pclast_lite.reproduce --only 00 02     notebooks 00 and 02
+  python -m pclast_lite.reproduce --profile quick  the test profile (outputs not for committing)
 """
 
 from __future__ import annotations
@@ -18,13 +21,14 @@ import sys
 import time
 from pathlib import Path
 
-import nbformat
-from nbclient import NotebookClient
-
-from pclast_lite.config import PROFILES
-from pclast_lite.report import versions
+# Only light imports here: `--help` must answer at once. nbformat, nbclient and the package's
+# version report are imported when a notebook actually runs.
+from pclast_lite.config import DEFAULT_PROFILE, PROFILES
 
 DEFAULT_NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
+
+DEFAULT_TIMEOUT = 7200
+"""Seconds a single cell may run before the notebook fails."""
 
 
 def find_notebooks(folder: Path, only: list[str] | None = None) -> list[Path]:
@@ -46,6 +50,11 @@ def run_notebook(path: Path, profile: str, timeout: int) -> float:
     """Execute ``path`` in place in ``profile``, stamp its metadata, return the seconds taken."""
     if profile not in PROFILES:
         raise ValueError(f"profile must be one of {PROFILES}; got {profile!r}")
+    import nbformat
+    from nbclient import NotebookClient
+
+    from pclast_lite.report import versions
+
     notebook = nbformat.read(path, as_version=4)
     previous = {key: os.environ.get(key) for key in ("PCLAST_PROFILE", "PCLAST_QUIET")}
     os.environ.update(PCLAST_PROFILE=profile, PCLAST_QUIET="1")
@@ -77,11 +86,28 @@ def run_notebook(path: Path, profile: str, timeout: int) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--profile", choices=PROFILES, default="full")
-    parser.add_argument("--only", nargs="+", metavar="NN", help="notebook numbers to run")
-    parser.add_argument("--notebooks", type=Path, default=DEFAULT_NOTEBOOKS, help="notebook folder")
-    parser.add_argument("--timeout", type=int, default=7200, help="seconds allowed per cell")
+    description, examples = (__doc__ or "").split("examples:")
+    parser = argparse.ArgumentParser(
+        prog="python -m pclast_lite.reproduce",
+        description=description.strip(),
+        epilog="examples:" + examples.rstrip(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--profile", choices=PROFILES, default=DEFAULT_PROFILE, help="default: %(default)s"
+    )
+    parser.add_argument(
+        "--only", nargs="+", metavar="NN", help="notebook numbers to run (default: all)"
+    )
+    parser.add_argument(
+        "--notebooks", type=Path, default=DEFAULT_NOTEBOOKS, help="default: %(default)s"
+    )
+    parser.add_argument(
+        "--timeout",
+        type=int,
+        default=DEFAULT_TIMEOUT,
+        help="seconds allowed per cell (default: %(default)s)",
+    )
     args = parser.parse_args(argv)
     total = 0.0
     for path in find_notebooks(args.notebooks, args.only):

@@ -2,9 +2,10 @@
 
 ``python -m pclast_lite.sweep table1 --profile full --jobs 2`` runs the whole grid; options pick a
 subset (``--methods``, ``--representations``, ``--rewards``, ``--mazes``, ``--seeds``) and
-``python -m pclast_lite.sweep status`` lists what is done. Each run trains one baseline, scores
-it with the planning harness (same pairs, budget and success rule as the planners) and writes
-``results/table1/<run-id>.json`` atomically (``results/<profile>/table1/`` outside ``full``).
+``python -m pclast_lite.sweep status`` summarises the records (done, failed, missing per row)
+without loading or training anything. Each run trains one baseline, scores it with the harness
+(same pairs, budget and success rule as the planners) and writes ``<run-id>.json`` atomically
+into :func:`results_folder` (``results/table1/`` in the default profile).
 
 * **Resumable**: a run whose record exists, succeeded and has the same configuration is skipped,
   so an interrupted sweep continues where it stopped; a changed setting reruns the run.
@@ -18,13 +19,11 @@ it with the planning harness (same pairs, budget and success rule as the planner
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import sys
 import time
 import traceback
 from dataclasses import asdict, dataclass
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -36,24 +35,15 @@ from pclast_lite.baselines.features import PRETRAINED, representation_table
 from pclast_lite.baselines.ppo import ppo_steps, train_ppo
 from pclast_lite.baselines.rig import train_rig
 from pclast_lite.baselines.vae import train_vae
-from pclast_lite.config import (
-    PROFILES,
-    CQLConfig,
-    DataConfig,
-    EvalConfig,
-    ModelConfig,
-    PPOConfig,
-    RIGConfig,
-    TrainConfig,
-    current_profile,
-)
-from pclast_lite.data import get_dataset
+from pclast_lite.config import PROFILES, Settings
+from pclast_lite.data import TransitionDataset, get_dataset
 from pclast_lite.device import one_thread, run_parallel
 from pclast_lite.envs.maze import PRESETS
-from pclast_lite.evaluation import evaluate, evaluation_set, planning_model
-from pclast_lite.io import write_json
-from pclast_lite.report import output_root, versions
+from pclast_lite.harness import evaluate, evaluation_set
+from pclast_lite.io import json_sha256, write_json
+from pclast_lite.report import results_dir, versions
 from pclast_lite.seeding import seed_everything
+from pclast_lite.training import planning_model
 
 SCHEMA_VERSION = 1
 """Version of the run-record layout; :func:`load_record` refuses any other."""
@@ -144,20 +134,19 @@ class Run:
 
 
 def table1_runs(
-    profile: str | None = None,
+    settings: Settings,
     methods: list[str] | None = None,
     representations: list[str] | None = None,
     rewards: list[str] | None = None,
     mazes: list[str] | None = None,
     seeds: list[int] | None = None,
 ) -> list[Run]:
-    """The grid of ``profile`` (mazes and seeds from :class:`EvalConfig`), optionally filtered.
+    """The grid of ``settings`` (its mazes and training seeds), optionally filtered.
 
     A filter left at ``None`` keeps everything; an empty list selects nothing, which is an error.
     """
-    eval_config = EvalConfig.for_profile(profile)
-    chosen_mazes = list(eval_config.mazes if mazes is None else mazes)
-    chosen_seeds = list(eval_config.training_seeds if seeds is None else seeds)
+    chosen_mazes = list(settings.eval.mazes if mazes is None else mazes)
+    chosen_seeds = list(settings.eval.training_seeds if seeds is None else seeds)
     runs = [
         Run(method, representation, reward, maze, seed)
         for method, representation, reward in TABLE1_ROWS.values()
@@ -172,87 +161,76 @@ def table1_runs(
     return runs
 
 
-def results_folder(profile: str | None = None) -> Path:
-    """``results/table1`` for ``full``, ``results/<profile>/table1`` otherwise."""
-    profile = profile or current_profile()
-    base = output_root() / "results"
-    return base / "table1" if profile == "full" else base / profile / "table1"
-
-
-@lru_cache(maxsize=8)
-def _dataset_sha256(maze: str) -> str:
-    # Loading and checking a 500K walk takes a while; a sweep asks once per run.
-    return get_dataset(maze, DataConfig.for_profile("full")).sha256
+def results_folder(settings: Settings) -> Path:
+    """Where the records of ``settings``' profile live: ``<results>/table1``."""
+    return results_dir(settings) / "table1"
 
 
 # Settings of EvalConfig that choose which runs make the grid, not what one run computes.
 _GRID_FIELDS = ("training_seeds", "mazes")
 
 
-def run_config(run: Run, profile: str) -> dict[str, Any]:
+def run_config(run: Run, settings: Settings, dataset_sha256: str) -> dict[str, Any]:
     """Everything the result of ``run`` depends on, and nothing else.
 
-    A stored record with another configuration is stale and reruns. Settings the run does not
-    read stay out, so that adding seeds or mazes to the grid, or changing the VAE, keeps the
-    finished runs it does not affect.
+    ``dataset_sha256`` is the checksum of the run's walk (``settings.planning_data``). A stored
+    record with another configuration is stale and reruns. Settings the run does not read stay
+    out, so that adding seeds or mazes to the grid, or changing the VAE, keeps the finished runs
+    it does not affect.
     """
-    method_config = {"ppo": PPOConfig, "cql": CQLConfig, "rig": RIGConfig}[run.method]
-    method = method_config.for_profile(profile).to_dict()
+    method = {"ppo": settings.ppo, "cql": settings.cql, "rig": settings.rig}[run.method].to_dict()
     if run.representation != "vae":
         method = {k: v for k, v in method.items() if not k.startswith("vae_")}
-    evaluation = EvalConfig.for_profile(profile).to_dict()
+    evaluation = settings.eval.to_dict()
     config: dict[str, Any] = {
         "method": method,
         "eval": {k: v for k, v in evaluation.items() if k not in _GRID_FIELDS},
-        "data": DataConfig.for_profile("full").to_dict(),
-        "dataset_sha256": _dataset_sha256(run.maze),
+        "data": settings.planning_data.to_dict(),
+        "dataset_sha256": dataset_sha256,
     }
     if run.representation in PRETRAINED:
         config["representation_model"] = {
-            "model": ModelConfig().to_dict(),
-            "train": TrainConfig.for_profile("full").to_dict(),
+            "model": settings.model.to_dict(),
+            "train": settings.planning_train.to_dict(),
         }
     return config
 
 
-def execute(run: Run, profile: str) -> dict[str, Any]:
-    """Train and score ``run``: metrics (the harness's summary), learning curve and its unit."""
+def execute(run: Run, settings: Settings, dataset: TransitionDataset) -> dict[str, Any]:
+    """Train and score ``run`` on its walk: metrics (the harness's summary) and learning curve."""
     seed_everything(run.seed)
-    eval_config = EvalConfig.for_profile(profile)
-    dataset = get_dataset(run.maze, DataConfig.for_profile("full"))
-    pairs, curve_set = evaluation_set(run.maze, eval_config), curve_pairs(run.maze, eval_config)
+    maze = dataset.maze
+    pairs, curve_set = evaluation_set(maze, settings.eval), curve_pairs(maze, settings.eval)
     extra: dict[str, Any] = {}
     if run.representation == "vae":
-        table, extra["vae_losses"] = train_vae(dataset, RIGConfig.for_profile(profile), run.seed)
+        table, extra["vae_losses"] = train_vae(dataset, settings.rig, run.seed)
     elif run.representation in PRETRAINED:
-        model = planning_model(run.maze, run.seed)
-        table = representation_table(model, run.representation, dataset.maze)
+        model = planning_model(maze, run.seed, settings, dataset)
+        table = representation_table(model, run.representation, maze)
     else:
         table = None
     if run.method == "ppo":
-        config = PPOConfig.for_profile(profile)
+        config = settings.ppo
         policy, curve, extra["env_steps"] = train_ppo(
-            run.maze, table, run.reward, ppo_steps(table, config), config, run.seed, curve_set
+            maze, table, run.reward, ppo_steps(table, config), config, run.seed, curve_set
         )
         unit = "environment steps"
     elif run.method == "cql":
         policy, curve, extra["losses"] = train_cql(
-            dataset, table, CQLConfig.for_profile(profile), run.seed, curve_set
+            dataset, table, settings.cql, run.seed, curve_set
         )
         unit = "gradient steps"
     else:
         assert table is not None, "Run validation admits RIG only with a representation"
-        rig_config = RIGConfig.for_profile(profile)
-        policy, curve = train_rig(run.maze, table, rig_config, run.seed, curve_set)
-        extra["env_steps"] = rig_config.env_steps
+        policy, curve = train_rig(maze, table, settings.rig, run.seed, curve_set)
+        extra["env_steps"] = settings.rig.env_steps
         unit = "environment steps"
     _, summary = evaluate(PolicyAgent(policy), pairs)
     return {"metrics": {**summary, **extra}, "curve": curve.to_dict(), "curve_unit": unit}
 
 
 def _checksum(record: dict[str, Any]) -> str:
-    body = {k: v for k, v in record.items() if k != "sha256"}
-    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+    return json_sha256({k: v for k, v in record.items() if k != "sha256"})
 
 
 def _jsonable(value: Any) -> Any:
@@ -290,19 +268,21 @@ def _write_record(record: dict[str, Any], folder: Path) -> dict[str, Any]:
     return record
 
 
-def run_one(run: Run, profile: str, folder: Path | None = None) -> dict[str, Any]:
+def run_one(run: Run, settings: Settings, folder: Path | None = None) -> dict[str, Any]:
     """Execute ``run`` and write its record (``ok`` or ``failed``) atomically; return it.
 
     The run uses one torch thread wherever it executes, so that a record does not depend on
-    whether it came from a worker or from this process.
+    whether it came from a worker or from this process. Its walk is loaded once and serves the
+    configuration's checksum, the representation model and the learner.
     """
-    folder = folder or results_folder(profile)
+    folder = results_folder(settings) if folder is None else folder
     start = time.perf_counter()
-    record = _new_record(run, profile)
+    record = _new_record(run, settings.profile)
     try:
         with one_thread():
-            record["config"] = run_config(run, profile)
-            record.update(execute(run, profile))
+            dataset = get_dataset(run.maze, settings.planning_data)
+            record["config"] = run_config(run, settings, dataset.sha256)
+            record.update(execute(run, settings, dataset))
         record["status"] = "ok"
     except Exception:  # one failed run must not stop the sweep
         record["status"] = "failed"
@@ -311,12 +291,16 @@ def run_one(run: Run, profile: str, folder: Path | None = None) -> dict[str, Any
     return _write_record(record, folder)
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
 def load_record(path: str | Path) -> dict[str, Any]:
     """Read and validate one run record (schema version, keys, checksum)."""
     path = Path(path)
     try:
-        record = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as error:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
         raise ValueError(f"{path} is not a readable JSON run record: {error}") from error
     if not isinstance(record, dict):
         raise ValueError(f"{path}: a run record must be a JSON object")
@@ -332,6 +316,29 @@ def load_record(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{path}: checksum mismatch; the record is corrupt or was edited")
     if record["status"] not in ("ok", "failed"):
         raise ValueError(f"{path}: status must be 'ok' or 'failed'; got {record['status']!r}")
+    try:
+        run = Run(**record["run"])
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{path}: the record's run is malformed ({error})") from error
+    if (record["run_id"], record["seed"]) != (run.run_id, run.seed):
+        raise ValueError(
+            f"{path}: run_id {record['run_id']!r} and seed {record['seed']!r} disagree with its "
+            f"run {run.run_id!r}"
+        )
+    if record["profile"] not in PROFILES:
+        raise ValueError(f"{path}: profile must be one of {PROFILES}; got {record['profile']!r}")
+    for key in ("config", "metrics", "versions"):
+        if not isinstance(record[key], dict):
+            raise ValueError(f"{path}: {key} must be a JSON object; got {record[key]!r}")
+    metrics = record["metrics"]
+    scalars = [v for v in metrics.values() if not isinstance(v, dict | list)]
+    success = metrics.get("success_rate")
+    if not all(v is None or _is_number(v) for v in scalars) or (
+        record["status"] == "ok" and not _is_number(success)
+    ):
+        raise ValueError(f"{path}: metrics must map names to numbers; got {metrics!r}")
+    if not _is_number(record["seconds"]) or record["seconds"] < 0:
+        raise ValueError(f"{path}: seconds must be a non-negative number")
     curve = record["curve"]
     lists = [curve.get(k) for k in ("steps", "success_rate")] if isinstance(curve, dict) else []
     if (
@@ -343,20 +350,32 @@ def load_record(path: str | Path) -> dict[str, Any]:
     return record
 
 
-def is_finished(run: Run, profile: str, folder: Path | None = None) -> bool:
-    """True when ``run`` has a valid ``ok`` record with its current configuration."""
-    path = (folder or results_folder(profile)) / f"{run.run_id}.json"
+def is_finished(run: Run, settings: Settings, folder: Path, dataset_sha256: str) -> bool:
+    """True when ``run`` has a valid ``ok`` record with its current configuration in ``folder``.
+
+    ``dataset_sha256`` is the checksum of the run's walk, as for :func:`run_config`.
+    """
+    path = folder / f"{run.run_id}.json"
     if not path.is_file():
         return False
     try:
         record = load_record(path)
     except ValueError:
         return False
-    return record["status"] == "ok" and record["config"] == _jsonable(run_config(run, profile))
+    # The file name alone proves nothing: a record copied or renamed from another run, or
+    # written in another profile, is not this run's.
+    same_run = record["run"] == asdict(run) and record["profile"] == settings.profile
+    current = record["config"] == _jsonable(run_config(run, settings, dataset_sha256))
+    return same_run and record["status"] == "ok" and current
+
+
+def walk_checksums(mazes: list[str], settings: Settings) -> dict[str, str]:
+    """The checksum of each maze's walk (``settings.planning_data``), loading each walk once."""
+    return {name: get_dataset(name, settings.planning_data).sha256 for name in sorted(set(mazes))}
 
 
 def run_sweep(
-    runs: list[Run], profile: str | None = None, folder: Path | None = None, n_jobs: int = 1
+    runs: list[Run], settings: Settings, folder: Path | None = None, n_jobs: int = 1
 ) -> list[dict[str, Any]]:
     """Run every unfinished run of ``runs`` (``n_jobs`` workers); return all their records.
 
@@ -364,51 +383,84 @@ def run_sweep(
     memory, killed), the pool stops; every run it left without a fresh record then gets a
     ``failed`` record naming the cause, so the next call retries them like any failed run.
     """
-    profile = profile or current_profile()
-    folder = folder or results_folder(profile)
-    todo = [run for run in runs if not is_finished(run, profile, folder)]
+    folder = results_folder(settings) if folder is None else folder
+    checksums = walk_checksums([run.maze for run in runs], settings)
+    todo = [r for r in runs if not is_finished(r, settings, folder, checksums[r.maze])]
     todo.sort(key=lambda r: _COST_RANK.get((r.method, r.representation), 2))
     started = time.time()
     try:
-        run_parallel(run_one, [(run, profile, folder) for run in todo], n_jobs)
+        run_parallel(run_one, [(run, settings, folder) for run in todo], n_jobs)
     except Exception:
         error = traceback.format_exc()
         for run in todo:
             path = folder / f"{run.run_id}.json"
             if not path.is_file() or path.stat().st_mtime < started:
-                record = _new_record(run, profile)
+                record = _new_record(run, settings.profile)
                 record.update(status="failed", seconds=0.0, error=f"the sweep stopped: {error}")
                 _write_record(record, folder)
     return [load_record(folder / f"{run.run_id}.json") for run in runs]
 
 
+def status(runs: list[Run], folder: Path) -> dict[str, dict[str, int]]:
+    """Per Table 1 row: how many of ``runs`` have an ``ok`` record, a ``failed`` one, or none.
+
+    It reads the records only (no dataset, model or configuration is built), so it answers at
+    once on an empty cache; ``invalid`` counts records that fail validation. Whether an ``ok``
+    record is still current is decided when the sweep runs (a changed setting reruns it).
+    """
+    counts: dict[str, dict[str, int]] = {}
+    for run in runs:
+        row = counts.setdefault(run.row, {"ok": 0, "failed": 0, "missing": 0, "invalid": 0})
+        path = folder / f"{run.run_id}.json"
+        if not path.is_file():
+            row["missing"] += 1
+            continue
+        try:
+            record = load_record(path)
+        except ValueError:
+            row["invalid"] += 1
+            continue
+        row["ok" if record["status"] == "ok" and record["run"] == asdict(run) else "failed"] += 1
+    return counts
+
+
+def _print_status(counts: dict[str, dict[str, int]], folder: Path) -> None:
+    columns = ("ok", "failed", "invalid", "missing")
+    print(f"records in {folder}")
+    print(f"{'row':24}" + "".join(f"{c:>9}" for c in columns))
+    for row, count in counts.items():
+        print(f"{row:24}" + "".join(f"{count[c]:9d}" for c in columns))
+    totals = {c: sum(count[c] for count in counts.values()) for c in columns}
+    print(f"{'total':24}" + "".join(f"{totals[c]:9d}" for c in columns))
+
+
 def _main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m pclast_lite.sweep", description=__doc__.split("\n")[0]
+        prog="python -m pclast_lite.sweep",
+        description=__doc__.split("\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("command", choices=("table1", "status"), help="run the grid, or list it")
+    parser.add_argument("command", choices=("table1", "status"), help="run the grid, or count it")
     parser.add_argument("--profile", choices=PROFILES, default=None, help="default: PCLAST_PROFILE")
-    parser.add_argument("--jobs", type=int, default=1, help="parallel workers (default 1)")
+    parser.add_argument("--jobs", type=int, default=1, help="parallel worker processes")
     parser.add_argument("--methods", nargs="+", choices=("ppo", "cql", "rig"))
     parser.add_argument("--representations", nargs="+", choices=("image", "acro", "pclast", "vae"))
     parser.add_argument("--rewards", nargs="+", choices=("dense", "sparse", "none"))
     parser.add_argument("--mazes", nargs="+", choices=sorted(PRESETS))
     parser.add_argument("--seeds", nargs="+", type=int)
     args = parser.parse_args(argv)
-    profile = args.profile or current_profile()
     if args.jobs < 1:
         parser.error(f"--jobs must be at least 1; got {args.jobs}")
+    settings = Settings.for_profile(args.profile)
     runs = table1_runs(
-        profile, args.methods, args.representations, args.rewards, args.mazes, args.seeds
+        settings, args.methods, args.representations, args.rewards, args.mazes, args.seeds
     )
+    folder = results_folder(settings)
     if args.command == "status":
-        folder = results_folder(profile)
-        for run in runs:
-            state = "done" if is_finished(run, profile, folder) else "pending"
-            print(f"{state:8s} {run.run_id}")
+        _print_status(status(runs, folder), folder)
         return 0
     start = time.perf_counter()
-    records = run_sweep(runs, profile, n_jobs=args.jobs)
+    records = run_sweep(runs, settings, folder, n_jobs=args.jobs)
     failed = [r["run_id"] for r in records if r["status"] != "ok"]
     seconds = time.perf_counter() - start
     print(f"{len(records) - len(failed)} of {len(records)} runs ok in {seconds:.0f} s")

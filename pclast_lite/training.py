@@ -11,120 +11,48 @@ Every step draws one batch of time indices t from the walk and uses it for all f
   ``φ(x_{t+1}).detach()`` under ``δ(φ(x_t).detach(), a_t)``.
 * probe: squared error of the true position from ``φ(x_t).detach()``.
 
+Each loss is one function named after its equation: :func:`inverse_loss` (eq. 1),
+:func:`inverse_objective` (eq. 2), :func:`positive_loss` (eq. 3), :func:`negative_loss` (eq. 4),
+:func:`contrastive_loss` (eq. 5), :func:`map_objective` (eq. 6) and :func:`forward_loss` (§3.4).
+
 Checkpoints are one ``.pt`` file holding only tensors and a JSON string (loaded with
-``weights_only=True``, so no pickled code), with a schema version and a SHA-256 of the weights.
+``weights_only=True``, so no pickled code), with a schema version, a SHA-256 of the weights and
+a SHA-256 of the whole record (configs and loss log included).
 """
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from torch import nn
 from torch.nn import functional as F
 
-from pclast_lite.config import DataConfig, ModelConfig, TrainConfig
+from pclast_lite.config import DataConfig, ModelConfig, Settings, TrainConfig, expect_type
 from pclast_lite.data import TransitionDataset, cache_dir, get_dataset
-from pclast_lite.device import DEVICE
+from pclast_lite.device import DEVICE, with_threads
 from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze
-from pclast_lite.envs.observation import position_to_index, render_observations
-from pclast_lite.io import atomic_write
-from pclast_lite.models import (
-    CompactEncoder,
-    ForwardModel,
-    InverseModel,
-    MixerEncoder,
-    PclastMap,
-    Probe,
-)
+from pclast_lite.io import atomic_write, json_sha256
+from pclast_lite.models import ForwardModel, PclastMap, PclastModel
 from pclast_lite.progress import progress
 from pclast_lite.seeding import seed_everything
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 """Version of the checkpoint layout; :func:`load_model` refuses any other."""
 
-
-def _float32(array: np.ndarray) -> torch.Tensor:
-    # Latents from NumPy or scikit-learn (k-means centres) are often float64; the nets are not.
-    return torch.as_tensor(np.asarray(array, dtype=np.float32), device=DEVICE)
-
-
-class PclastModel(nn.Module):
-    """φ, f_AC, ψ, δ and the probe for one maze, with NumPy conveniences for analysis.
-
-    The torch modules are the attributes ``encoder``, ``inverse``, ``map``, ``forward_model``
-    and ``probe``; the methods below run them in evaluation mode without gradients.
-    """
-
-    def __init__(self, config: ModelConfig) -> None:
-        super().__init__()
-        self.config = config
-        if config.encoder == "compact":
-            self.encoder: nn.Module = CompactEncoder(config.latent_dim)
-        else:
-            self.encoder = MixerEncoder(config.latent_dim)
-        self.inverse = InverseModel(
-            config.latent_dim,
-            config.k_max,
-            config.k_embedding,
-            config.inverse_hidden,
-            config.action_bins,
-        )
-        self.map = PclastMap(config.latent_dim, config.map_hidden, config.map_dim)
-        self.forward_model = ForwardModel(config.latent_dim, config.forward_hidden)
-        self.probe = Probe(config.latent_dim)
-
-    def encode_batch(self, states: np.ndarray) -> torch.Tensor:
-        """φ of the one-hot observations of positions ``(B, 2)``, as a tensor (with gradients)."""
-        if isinstance(self.encoder, CompactEncoder):
-            index = torch.as_tensor(position_to_index(states), device=DEVICE)
-            return self.encoder.forward_indices(index)
-        return self.encoder(torch.as_tensor(render_observations(states), device=DEVICE))
-
-    @torch.no_grad()
-    def _batched(self, fn: Any, *arrays: np.ndarray, batch: int = 4096) -> np.ndarray:
-        was_training = self.training
-        self.eval()
-        try:
-            parts = [
-                fn(*(a[i : i + batch] for a in arrays)) for i in range(0, len(arrays[0]), batch)
-            ]
-        finally:
-            self.train(was_training)
-        return torch.cat(parts).cpu().numpy()
-
-    def encode_positions(self, positions: np.ndarray) -> np.ndarray:
-        """φ of the observations of positions ``(n, 2)``: latents ``(n, latent_dim)``."""
-        positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
-        return self._batched(self.encode_batch, positions)
-
-    def encode_images(self, images: np.ndarray) -> np.ndarray:
-        """φ of observation images ``(n, 1, 100, 100)`` of any content."""
-        return self._batched(lambda x: self.encoder(torch.as_tensor(x, device=DEVICE)), images)
-
-    def map_latents(self, latents: np.ndarray) -> np.ndarray:
-        """ψ of latents ``(n, latent_dim)``: PcLast states ``(n, map_dim)``."""
-        return self._batched(lambda s: self.map(_float32(s)), latents)
-
-    def predict(self, latents: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """Mean of δ's prediction of the next latent, ``(n, latent_dim)``."""
-        return self._batched(
-            lambda s, a: self.forward_model(_float32(s), _float32(a))[0], latents, actions
-        )
-
-    def probe_positions(self, latents: np.ndarray) -> np.ndarray:
-        """The probe's estimate of the true position from latents, ``(n, 2)``."""
-        return self._batched(lambda s: self.probe(_float32(s)), latents)
+_RECORD_KEYS = ("schema_version", "model_config", "log", "seconds", "weights_sha256")
 
 
 # ---------------------------------------------------------------------------------------------
-# The losses
+# Paper eq. (1)-(2): the multi-step inverse model f_AC (ACRO), the only loss that reaches φ
 # ---------------------------------------------------------------------------------------------
 
 
@@ -137,7 +65,8 @@ def action_bins(actions: torch.Tensor, bins: int) -> torch.Tensor:
 def inverse_loss(
     model: PclastModel, s_t: torch.Tensor, s_tk: torch.Tensor, k: torch.Tensor, a_t: torch.Tensor
 ) -> tuple[torch.Tensor, dict[str, float]]:
-    """Paper eq. (1): ``10·‖a_t − f_AC(ŝ_t, ŝ_{t+k}; k)‖² + 0.01·CE(bins)``, batch mean."""
+    """Paper eq. (1), L_s = ‖a_t − f_AC(ŝ_t, ŝ_{t+k}; k)‖², weighted 10, plus the Appendix's
+    binned head (cross-entropy over 20 bins per coordinate, weighted 0.01); batch means."""
     cfg = model.config
     predicted, logits = model.inverse(s_t, s_tk, k)
     mse = (predicted - a_t).pow(2).sum(dim=1).mean()
@@ -150,29 +79,87 @@ def inverse_loss(
     }
 
 
+def inverse_objective(
+    model: PclastModel, dataset: TransitionDataset, t: np.ndarray, k: np.ndarray
+) -> tuple[torch.Tensor, torch.Tensor, dict[str, float]]:
+    """Paper eq. (2): the mean of eq. (1) over pairs ``(x_t, x_{t+k})`` of the walk.
+
+    ``t`` and ``k ~ U(1, K_max)`` come from :func:`sample_batch`. Returns the loss, ŝ_t = φ(x_t)
+    (with its gradient, so the caller can detach it for the other losses) and the log.
+    """
+    s_t = model.encode_batch(dataset.states[t])
+    s_tk = model.encode_batch(dataset.states[t + k])
+    a_t = torch.as_tensor(dataset.actions[t], dtype=torch.float32, device=DEVICE)
+    loss, log = inverse_loss(model, s_t, s_tk, torch.as_tensor(k, device=DEVICE), a_t)
+    return loss, s_t, log
+
+
+# ---------------------------------------------------------------------------------------------
+# Paper eq. (3)-(6): the PCLaSt map ψ, a contrastive fit of the random-walk likelihood
+# ---------------------------------------------------------------------------------------------
+
+
+def positive_loss(psi: PclastMap, m_a: torch.Tensor, m_b: torch.Tensor) -> torch.Tensor:
+    """Paper eq. (3), L_{m+} = −log σ(e^α − e^β ‖s̄_A − s̄_B‖²) for mapped s̄ = ψ(ŝ); batch mean.
+
+    Written as ``softplus(−z)`` (the same value) so that it never takes the log of 0.
+    """
+    return F.softplus(-psi.logit(m_a, m_b)).mean()
+
+
+def negative_loss(psi: PclastMap, m_a: torch.Tensor, m_b: torch.Tensor) -> torch.Tensor:
+    """Paper eq. (4), L_{m−} = −log(1 − σ(e^α − e^β ‖s̄_A − s̄_B‖²)), as ``softplus(z)``."""
+    return F.softplus(psi.logit(m_a, m_b)).mean()
+
+
 def contrastive_loss(
     psi: PclastMap, s_t: torch.Tensor, s_pos: torch.Tensor, s_neg: torch.Tensor
 ) -> tuple[torch.Tensor, dict[str, float]]:
-    """Paper eq. (3)-(6): ``−log σ(z⁺) − log(1 − σ(z⁻))`` with ``z = e^α − e^β‖ψ(ŝ_A) − ψ(ŝ_B)‖²``.
+    """Paper eq. (5), L_ψ = L_{m+}(ψ(ŝ_t), ψ(ŝ_{t+d})) + L_{m−}(ψ(ŝ_t), ψ(ŝ_r)), batch means.
 
-    Written with softplus (``−log σ(z) = softplus(−z)``, ``−log(1 − σ(z)) = softplus(z)``) for
-    numerical stability.
+    The log has the loss and the accuracy of the classifier ``z > 0`` ("reachable").
     """
-    m_t = psi(s_t)
-    z_pos = psi.logit(m_t, psi(s_pos))
-    z_neg = psi.logit(m_t, psi(s_neg))
-    loss = F.softplus(-z_pos).mean() + F.softplus(z_neg).mean()
-    accuracy = 0.5 * ((z_pos > 0).float().mean() + (z_neg < 0).float().mean())
+    m_t, m_pos, m_neg = psi(s_t), psi(s_pos), psi(s_neg)
+    loss = positive_loss(psi, m_t, m_pos) + negative_loss(psi, m_t, m_neg)
+    with torch.no_grad():
+        reached = (psi.logit(m_t, m_pos) > 0).float().mean()
+        apart = (psi.logit(m_t, m_neg) < 0).float().mean()
+        accuracy = 0.5 * (reached + apart)
     return loss, {"map_loss": loss.item(), "map_accuracy": accuracy.item()}
+
+
+def map_objective(
+    model: PclastModel,
+    dataset: TransitionDataset,
+    anchor: torch.Tensor,
+    t: np.ndarray,
+    d: np.ndarray,
+    r: np.ndarray,
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Paper eq. (6): the mean of eq. (5) over positives ``x_{t+d}`` and negatives ``x_r``.
+
+    ``d ~ U(1, d_m)`` and ``r`` uniform over the walk come from :func:`sample_batch`;
+    ``anchor`` is ψ's input φ(x_t), detached, and the partners are encoded without gradient, so
+    L_ψ never reaches φ (paper §3.3: a contrastive φ could pick up exogenous noise).
+    """
+    with torch.no_grad():
+        s_pos = model.encode_batch(dataset.states[t + d])
+        s_neg = model.encode_batch(dataset.states[r])
+    return contrastive_loss(model.map, anchor, s_pos, s_neg)
+
+
+# ---------------------------------------------------------------------------------------------
+# Paper §3.4: the latent forward model δ, and the probe
+# ---------------------------------------------------------------------------------------------
 
 
 def forward_loss(
     delta: ForwardModel, s_t: torch.Tensor, a_t: torch.Tensor, s_next: torch.Tensor
 ) -> tuple[torch.Tensor, dict[str, float]]:
-    """Gaussian negative log-likelihood of ŝ_{t+1} under δ(ŝ_t, a_t), constant dropped.
+    """Paper §3.4, L_δ: the Gaussian negative log-likelihood of ŝ_{t+1} under δ(ŝ_t, a_t).
 
     §3.4 writes the squared error; the Appendix says δ "outputs a Gaussian distribution", whose
-    likelihood is this (with unit variance it reduces to §3.4's loss).
+    likelihood is this (with unit variance it reduces to §3.4's loss). Constants are dropped.
     """
     mean, log_std = delta(s_t, a_t)
     nll = (0.5 * ((s_next - mean) / log_std.exp()).pow(2) + log_std).sum(dim=1).mean()
@@ -200,9 +187,10 @@ class Batch:
 def sample_batch(
     n_transitions: int, config: ModelConfig, batch_size: int, rng: np.random.Generator
 ) -> Batch:
-    """Draw t ~ U(0, n − H), k ~ U(1, K_max), d ~ U(1, d_m), r ~ U(0, n) (paper eq. 2, 6).
+    """The samples of eq. (2) and (6): t, k ~ U(1, K_max), d ~ U(1, d_m), r uniform.
 
-    ``H = max(K_max, d_m)`` keeps both x_{t+k} and x_{t+d} inside the walk.
+    One ``t`` serves every loss (the paper trains all networks jointly); it is drawn from
+    ``U(0, n − H)`` with ``H = max(K_max, d_m)``, so that x_{t+k} and x_{t+d} lie inside the walk.
     """
     horizon = max(config.k_max, config.d_m)
     if n_transitions <= horizon:
@@ -220,20 +208,15 @@ def sample_batch(
 def training_step(
     model: PclastModel, dataset: TransitionDataset, batch: Batch
 ) -> tuple[torch.Tensor, dict[str, float]]:
-    """The joint loss of one batch and its parts; only the inverse loss reaches φ."""
-    states, actions = dataset.states, dataset.actions
-    s_t, s_tk = model.encode_batch(states[batch.t]), model.encode_batch(states[batch.t + batch.k])
-    with torch.no_grad():
-        s_pos = model.encode_batch(states[batch.t + batch.d])
-        s_neg = model.encode_batch(states[batch.r])
-        s_next = model.encode_batch(states[batch.t + 1])
-    a_t = torch.as_tensor(actions[batch.t], dtype=torch.float32, device=DEVICE)
-    k = torch.as_tensor(batch.k, device=DEVICE)
-    inv, log = inverse_loss(model, s_t, s_tk, k, a_t)
+    """The joint loss of one batch (eq. 2 + eq. 6 + L_δ + probe); only eq. 2 reaches φ."""
+    inv, s_t, log = inverse_objective(model, dataset, batch.t, batch.k)
     anchor = s_t.detach()
-    ctr, log_map = contrastive_loss(model.map, anchor, s_pos, s_neg)
+    ctr, log_map = map_objective(model, dataset, anchor, batch.t, batch.d, batch.r)
+    with torch.no_grad():
+        s_next = model.encode_batch(dataset.states[batch.t + 1])
+    a_t = torch.as_tensor(dataset.actions[batch.t], dtype=torch.float32, device=DEVICE)
     fwd, log_fwd = forward_loss(model.forward_model, anchor, a_t, s_next)
-    true = torch.as_tensor(states[batch.t], dtype=torch.float32, device=DEVICE)
+    true = torch.as_tensor(dataset.states[batch.t], dtype=torch.float32, device=DEVICE)
     probe = (model.probe(anchor) - true).pow(2).sum(dim=1).mean()
     log.update(log_map, **log_fwd, probe_mse=probe.item())
     return inv + ctr + fwd + probe, log
@@ -248,6 +231,7 @@ class TrainResult:
     seconds: float = 0.0
 
 
+@with_threads
 def train(
     dataset: TransitionDataset, model_config: ModelConfig, train_config: TrainConfig
 ) -> TrainResult:
@@ -262,6 +246,11 @@ def train(
     for step in progress(range(1, train_config.steps + 1), total=train_config.steps, desc="train"):
         batch = sample_batch(len(dataset), model_config, train_config.batch_size, rng)
         loss, parts = training_step(model, dataset, batch)
+        if not torch.isfinite(loss):
+            raise FloatingPointError(
+                f"the joint loss is not finite at step {step} ({parts}); lower the learning rate "
+                "or check the loss weights. Nothing is saved."
+            )
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
@@ -295,18 +284,42 @@ def _weights_sha256(state: dict[str, torch.Tensor]) -> str:
 
 
 def save_model(result: TrainResult, path: str | Path, meta: dict[str, Any]) -> Path:
-    """Write the model's state dict, configs and loss log to ``path`` atomically."""
+    """Write the model's state dict, configs and loss log to ``path`` atomically.
+
+    The record holds the SHA-256 of the weights and a SHA-256 of the whole record, so that an
+    edited loss log or configuration is caught as surely as edited weights.
+    """
     state = {k: v.detach().cpu() for k, v in result.model.state_dict().items()}
     record = {
         "schema_version": SCHEMA_VERSION,
         "model_config": result.model.config.to_dict(),
         "log": result.log,
         "seconds": result.seconds,
-        "sha256": _weights_sha256(state),
+        "weights_sha256": _weights_sha256(state),
         **meta,
     }
+    record["record_sha256"] = json_sha256(record)
     payload = {"meta": json.dumps(record), "state_dict": state}
     return atomic_write(path, lambda handle: torch.save(payload, handle))
+
+
+def _read_checkpoint(path: Path) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
+    try:
+        payload = torch.load(path, map_location=DEVICE, weights_only=True)
+    except Exception as error:  # torch raises many kinds for a damaged file
+        raise ValueError(f"{path} is not a readable pclast_lite checkpoint: {error}") from error
+    if not isinstance(payload, dict) or not {"meta", "state_dict"} <= set(payload):
+        raise ValueError(f"{path} is not a pclast_lite checkpoint: it lacks 'meta' or 'state_dict'")
+    try:
+        record = json.loads(payload["meta"])
+    except (TypeError, json.JSONDecodeError) as error:
+        raise ValueError(f"{path}: the checkpoint's meta record is not JSON ({error})") from error
+    state = payload["state_dict"]
+    if not isinstance(record, dict):
+        raise ValueError(f"{path}: the meta record must be a JSON object")
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise ValueError(f"{path}: the state dict must map names to tensors")
+    return record, state
 
 
 def load_model(path: str | Path, expect: dict[str, Any] | None = None) -> TrainResult:
@@ -314,18 +327,19 @@ def load_model(path: str | Path, expect: dict[str, Any] | None = None) -> TrainR
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}")
-    try:
-        payload = torch.load(path, map_location=DEVICE, weights_only=True)
-        record = json.loads(payload["meta"])
-        state = payload["state_dict"]
-    except Exception as error:  # torch raises many kinds for a damaged file
-        raise ValueError(f"{path} is not a readable pclast_lite checkpoint: {error}") from error
+    record, state = _read_checkpoint(path)
     if record.get("schema_version") != SCHEMA_VERSION:
         raise ValueError(
             f"{path} has schema version {record.get('schema_version')!r}; this pclast_lite "
-            f"reads {SCHEMA_VERSION}"
+            f"reads {SCHEMA_VERSION}. Delete it to train again."
         )
-    if _weights_sha256(state) != record.get("sha256"):
+    missing = [key for key in _RECORD_KEYS if key not in record]
+    if missing:
+        raise ValueError(f"{path}: the checkpoint's meta record lacks {missing}")
+    body = {k: v for k, v in record.items() if k != "record_sha256"}
+    if record.get("record_sha256") != json_sha256(body):
+        raise ValueError(f"{path}: record checksum mismatch; its log or settings were edited")
+    if _weights_sha256(state) != record["weights_sha256"]:
         raise ValueError(f"{path}: checksum mismatch; the weights are corrupt or were edited")
     for key, value in (expect or {}).items():
         if record.get(key) != value:
@@ -333,15 +347,32 @@ def load_model(path: str | Path, expect: dict[str, Any] | None = None) -> TrainR
                 f"{path} was trained with {key}={record.get(key)!r}, not the requested {value!r}; "
                 "move or delete the file to train again"
             )
-    model = PclastModel(ModelConfig(**record["model_config"])).to(DEVICE)
     try:
+        model = PclastModel(ModelConfig(**record["model_config"])).to(DEVICE)
         model.load_state_dict(state)
-    except RuntimeError as error:
+    except (TypeError, ValueError, RuntimeError) as error:
         raise ValueError(
-            f"{path}: weights do not fit the recorded architecture: {error}"
+            f"{path}: the weights do not fit the recorded architecture: {error}"
         ) from error
     model.eval()
     return TrainResult(model=model, log=record["log"], seconds=float(record["seconds"]))
+
+
+@contextmanager
+def _exclusive(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``path.lock`` (an advisory ``flock``) for the block.
+
+    Two processes that ask for the same uncached model (two test workers, two sweep workers on
+    a shared cache) then train it once: the second waits and loads what the first saved.
+    """
+    lock = path.with_name(path.name + ".lock")
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def get_model(
@@ -350,27 +381,68 @@ def get_model(
     train_config: TrainConfig | None = None,
     data_config: DataConfig | None = None,
     root: Path | None = None,
+    dataset: TransitionDataset | None = None,
 ) -> TrainResult:
     """Load the cached model for these settings, or train and cache it.
 
-    Defaults come from the current profile. The cache key covers the maze, the dataset's
+    Configurations left out come from the current profile's :class:`Settings`. ``dataset`` is
+    the walk of ``data_config`` if the caller has loaded it already (it is checked, not
+    trusted); otherwise it is loaded or collected. The cache key covers the maze, the dataset's
     checksum, both configs and the seed, so a changed setting trains a new model instead of
     reusing (or overwriting) another one.
     """
     maze = get_maze(maze)
-    model_config = model_config or ModelConfig()
-    train_config = train_config or TrainConfig.for_profile()
-    dataset = get_dataset(maze, data_config, root)
+    if model_config is None or train_config is None or data_config is None:
+        settings = Settings.for_profile()
+        model_config = settings.model if model_config is None else model_config
+        train_config = settings.train if train_config is None else train_config
+        data_config = settings.data if data_config is None else data_config
+    for name, value, kind in (
+        ("model_config", model_config, ModelConfig),
+        ("train_config", train_config, TrainConfig),
+        ("data_config", data_config, DataConfig),
+    ):
+        expect_type(name, value, kind)
+    if dataset is None:
+        dataset = get_dataset(maze, data_config, root)
+    elif (dataset.maze, len(dataset), dataset.seed) != (
+        maze,
+        data_config.num_transitions,
+        data_config.seed,
+    ):
+        raise ValueError(
+            f"dataset ({dataset.maze.name!r}, {len(dataset)} transitions, seed {dataset.seed}) "
+            f"is not the walk of {maze.name!r} that {data_config} describes"
+        )
     expect = {
         "maze": maze.to_dict(),
         "dataset_sha256": dataset.sha256,
         "model_config": model_config.to_dict(),
         "train_config": train_config.to_dict(),
     }
-    key = hashlib.sha256(json.dumps(expect, sort_keys=True).encode()).hexdigest()[:16]
-    path = (root or cache_dir()) / "models" / f"{maze.name}-{key}.pt"
+    path = (root or cache_dir()) / "models" / f"{maze.name}-{json_sha256(expect)[:16]}.pt"
     if path.exists():
         return load_model(path, expect)
-    result = train(dataset, model_config, train_config)
-    save_model(result, path, {k: v for k, v in expect.items() if k != "model_config"})
+    with _exclusive(path):
+        if path.exists():  # another process trained it while this one waited
+            return load_model(path, expect)
+        result = train(dataset, model_config, train_config)
+        save_model(result, path, {k: v for k, v in expect.items() if k != "model_config"})
     return result
+
+
+def planning_model(
+    maze: Maze | str,
+    training_seed: int,
+    settings: Settings | None = None,
+    dataset: TransitionDataset | None = None,
+) -> PclastModel:
+    """The model the planners and the baselines use: ``settings.planning_*`` with this seed.
+
+    These are the full-profile data and training in every profile (see :data:`PROFILE_SIZES`).
+    ``dataset``, if given, must be the walk of ``settings.planning_data``.
+    """
+    settings = Settings.for_profile() if settings is None else settings
+    train_config = settings.planning_train_for(training_seed)
+    result = get_model(maze, settings.model, train_config, settings.planning_data, dataset=dataset)
+    return result.model

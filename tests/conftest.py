@@ -40,7 +40,7 @@ def tiny_model():
     import torch
 
     from pclast_lite.config import ModelConfig
-    from pclast_lite.training import PclastModel
+    from pclast_lite.models import PclastModel
 
     torch.manual_seed(0)
     config = ModelConfig(latent_dim=8, inverse_hidden=8, map_hidden=8, map_dim=3, forward_hidden=8)

@@ -31,13 +31,14 @@ from pclast_lite.baselines.goal_env import LatentGoalEnv, PairIndexEnv
 from pclast_lite.baselines.ppo import train_ppo
 from pclast_lite.baselines.rig import train_rig
 from pclast_lite.baselines.vae import PixelVAE, train_vae
-from pclast_lite.config import CQLConfig, PPOConfig, RIGConfig
+from pclast_lite.config import CQLConfig, PPOConfig, RIGConfig, Settings
 from pclast_lite.envs.maze import HALLWAY, MAX_ACTION
 from pclast_lite.envs.observation import position_to_index
 from pclast_lite.envs.point_maze import SUCCESS_DISTANCE, PointMazeEnv
-from pclast_lite.evaluation import evaluate, evaluation_set
+from pclast_lite.harness import Agent, evaluate, evaluation_set
 
 OPEN = Maze(walls=[], name="open")
+QUICK, FULL = Settings.for_profile("quick"), Settings.for_profile("full")
 QUICK_EVAL = EvalConfig(pairs=10, training_seeds=(0,), mazes=("hallway",))
 
 
@@ -169,7 +170,7 @@ def test_representation_table(tiny_model):
 
 
 def test_pair_index_env_matches_the_maze_env():
-    env = PairIndexEnv("hallway", "dense", episode_steps=100)
+    env = PairIndexEnv(HALLWAY, "dense", episode_steps=100)
     check_env(env, skip_render_check=True)
     reference = PointMazeEnv("hallway", "dense")
     obs, _ = env.reset(seed=3)
@@ -213,16 +214,16 @@ def test_latent_goal_env_runs_its_full_length():
 
 def test_latent_goal_env_compute_reward_is_vectorised():
     table = _positions_table()
-    env = LatentGoalEnv("hallway", table, episode_steps=10)
+    env = LatentGoalEnv(HALLWAY, table, episode_steps=10)
     achieved = np.array([[0.0], [1234.0], [9999.0]])
     desired = np.array([[1.0], [1234.0], [0.0]])
     rewards = env.compute_reward(achieved, desired, [{}] * 3)
     expected = -np.linalg.norm(env.table[[0, 1234, 9999]] - env.table[[1, 1234, 0]], axis=1)
     np.testing.assert_allclose(rewards, expected, rtol=1e-6)
     with pytest.raises(ValueError, match="table must have shape"):
-        LatentGoalEnv("hallway", np.zeros((5, 2)), episode_steps=10)
+        LatentGoalEnv(HALLWAY, np.zeros((5, 2)), episode_steps=10)
     with pytest.raises(ValueError, match="constant"):
-        LatentGoalEnv("hallway", np.ones((PIXELS, 2)), episode_steps=10)
+        LatentGoalEnv(HALLWAY, np.ones((PIXELS, 2)), episode_steps=10)
 
 
 def test_latent_rewards_have_one_scale_for_every_dimension():
@@ -230,7 +231,7 @@ def test_latent_rewards_have_one_scale_for_every_dimension():
     free = np.flatnonzero(HALLWAY.is_free(pixel_positions()))
     pairs = rng.choice(free, size=(2, 2000))
     for d in (4, 256):
-        env = LatentGoalEnv("hallway", rng.normal(size=(PIXELS, d)) * 3.0, episode_steps=10)
+        env = LatentGoalEnv(HALLWAY, rng.normal(size=(PIXELS, d)) * 3.0, episode_steps=10)
         distance = np.linalg.norm(env.table[pairs[0]] - env.table[pairs[1]], axis=1).mean()
         assert distance == pytest.approx(1.0, rel=0.05), d
 
@@ -241,10 +242,10 @@ def test_latent_rewards_have_one_scale_for_every_dimension():
 def test_policy_agent_in_the_harness():
     pairs = evaluation_set(OPEN, QUICK_EVAL)
     agent = PolicyAgent(_greedy)
-    _, summary = evaluate(agent, pairs)
+    assert isinstance(agent, Agent)
+    episodes, summary = evaluate(agent, pairs)
     assert summary["success_rate"] == 100.0
-    assert summary["high_level_ms"] == 0.0 and summary["low_level_ms"] > 0.0
-    assert len(agent.low_level_seconds) == len(agent.high_level_seconds) > len(pairs.starts)
+    assert summary["step_ms"] > 0.0 and all(e.parts == {} for e in episodes)
     with pytest.raises(RuntimeError, match="reset"):
         PolicyAgent(_greedy).act(render_observations(np.array([[0.5, 0.5]]))[0])
 
@@ -374,7 +375,7 @@ def test_cql_image_rows_share_one_encoder(hallway_walk):
 
 def test_train_cql_end_to_end(hallway_walk):
     config = CQLConfig(gradient_steps=20, batch_size=32, hidden=32, curve_points=2)
-    pairs = curve_pairs("hallway", QUICK_EVAL)
+    pairs = curve_pairs(HALLWAY, QUICK_EVAL)
     policy, curve, losses = train_cql(hallway_walk, None, config, seed=0, pairs=pairs)
     assert curve.steps == [10, 20] and len(curve.success_rate) == 2
     assert set(losses) == {"bellman", "conservative", "actor", "alpha"}
@@ -384,7 +385,7 @@ def test_train_cql_end_to_end(hallway_walk):
 
 def test_train_cql_is_repeatable(hallway_walk):
     config = CQLConfig(gradient_steps=5, batch_size=16, hidden=16, curve_points=1)
-    pairs = curve_pairs("hallway", QUICK_EVAL)
+    pairs = curve_pairs(HALLWAY, QUICK_EVAL)
     first = train_cql(hallway_walk, _positions_table(), config, seed=3, pairs=pairs)
     second = train_cql(hallway_walk, _positions_table(), config, seed=3, pairs=pairs)
     assert first[2] == second[2]
@@ -433,12 +434,12 @@ def test_ppo_image_extractor_is_a_linear_layer_on_images():
 @pytest.mark.parametrize("table", [None, "positions"])
 def test_train_ppo_runs(table):
     config = replace(
-        PPOConfig.for_profile("quick"), n_envs=2, n_steps=64, batch_size=64, curve_points=2
+        QUICK.ppo, n_envs=2, n_steps=64, batch_size=64, curve_points=2
     )
-    pairs = curve_pairs("hallway", QUICK_EVAL)
+    pairs = curve_pairs(HALLWAY, QUICK_EVAL)
     features = None if table is None else _positions_table()
     policy, curve, steps = train_ppo(
-        "hallway", features, "sparse", 200, config, seed=0, pairs=pairs
+        HALLWAY, features, "sparse", 200, config, seed=0, pairs=pairs
     )
     assert steps == 256  # whole rollouts of n_envs · n_steps
     assert curve.steps == [128, 256]
@@ -447,13 +448,13 @@ def test_train_ppo_runs(table):
 
 def test_train_ppo_is_repeatable():
     config = replace(
-        PPOConfig.for_profile("quick"), n_envs=2, n_steps=64, batch_size=64, curve_points=1
+        QUICK.ppo, n_envs=2, n_steps=64, batch_size=64, curve_points=1
     )
-    pairs = curve_pairs("hallway", QUICK_EVAL)
-    runs = [train_ppo("hallway", None, "dense", 128, config, seed=4, pairs=pairs) for _ in "ab"]
+    pairs = curve_pairs(HALLWAY, QUICK_EVAL)
+    runs = [train_ppo(HALLWAY, None, "dense", 128, config, seed=4, pairs=pairs) for _ in "ab"]
     for current, goal in ((10, 20), (5050, 9000)):
         np.testing.assert_array_equal(runs[0][0](current, goal), runs[1][0](current, goal))
-    other = train_ppo("hallway", None, "dense", 128, config, seed=5, pairs=pairs)
+    other = train_ppo(HALLWAY, None, "dense", 128, config, seed=5, pairs=pairs)
     assert not np.array_equal(runs[0][0](10, 20), other[0](10, 20))
 
 
@@ -461,9 +462,9 @@ def test_train_rig_is_repeatable():
     config = RIGConfig(
         env_steps=80, learning_starts=40, batch_size=16, hidden=16, curve_points=1, episode_steps=20
     )
-    pairs = curve_pairs("hallway", QUICK_EVAL)
+    pairs = curve_pairs(HALLWAY, QUICK_EVAL)
     table = _positions_table()
-    runs = [train_rig("hallway", table, config, seed=2, pairs=pairs) for _ in "ab"]
+    runs = [train_rig(HALLWAY, table, config, seed=2, pairs=pairs) for _ in "ab"]
     np.testing.assert_array_equal(runs[0][0](10, 20), runs[1][0](10, 20))
     assert runs[0][1].success_rate == runs[1][1].success_rate
 
@@ -483,10 +484,10 @@ def test_sb3_training_writes_no_log_folders(tmp_path, monkeypatch):
     monkeypatch.setenv("TMPDIR", str(tmp_path))
     monkeypatch.setattr(tempfile, "tempdir", None)
     config = replace(
-        PPOConfig.for_profile("quick"), n_envs=2, n_steps=64, batch_size=64, curve_points=1
+        QUICK.ppo, n_envs=2, n_steps=64, batch_size=64, curve_points=1
     )
     train_ppo(
-        "hallway", _positions_table(), "dense", 128, config, 0, curve_pairs("hallway", QUICK_EVAL)
+        HALLWAY, _positions_table(), "dense", 128, config, 0, curve_pairs(HALLWAY, QUICK_EVAL)
     )
     assert tempfile.gettempdir() == str(tmp_path)
     assert list(tmp_path.iterdir()) == []
@@ -501,8 +502,8 @@ def test_train_rig_runs():
         curve_points=1,
         episode_steps=20,
     )
-    pairs = curve_pairs("hallway", QUICK_EVAL)
-    policy, curve = train_rig("hallway", _positions_table(), config, seed=0, pairs=pairs)
+    pairs = curve_pairs(HALLWAY, QUICK_EVAL)
+    policy, curve = train_rig(HALLWAY, _positions_table(), config, seed=0, pairs=pairs)
     assert curve.steps == [120]
     assert policy(10, 20).shape == (2,)
 
@@ -510,19 +511,19 @@ def test_train_rig_runs():
 # --- configs ---------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("config", [PPOConfig, CQLConfig, RIGConfig])
-def test_baseline_configs_per_profile(config):
-    full, quick = config.for_profile("full"), config.for_profile("quick")
+@pytest.mark.parametrize("stage", ["ppo", "cql", "rig"])
+def test_baseline_configs_per_profile(stage):
+    full, quick = getattr(FULL, stage), getattr(QUICK, stage)
     assert full != quick and full.to_dict()["curve_points"] == 10
     assert quick.to_dict()["curve_points"] < full.to_dict()["curve_points"]
 
 
 def test_baseline_full_budgets():
-    ppo = PPOConfig.for_profile("full")
+    ppo = FULL.ppo
     assert (ppo.image_steps, ppo.representation_steps) == (1_000_000, 100_000)  # paper §4.2
-    assert CQLConfig.for_profile("full").gradient_steps == 20_000
+    assert FULL.cql.gradient_steps == 20_000
     assert CQLConfig(gradient_steps=1, conservative_weight=0.0).conservative_weight == 0.0
-    rig = RIGConfig.for_profile("full")
+    rig = FULL.rig
     assert (rig.env_steps, rig.vae_beta, rig.vae_hidden, rig.vae_lr) == (50_000, 0.1, 256, 1e-3)
 
 

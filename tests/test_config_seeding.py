@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from pclast_lite import PointMazeEnv
-from pclast_lite.config import PROFILES, DataConfig, current_profile
+from pclast_lite.config import PROFILE_SIZES, PROFILES, DataConfig, Settings, current_profile
 from pclast_lite.progress import progress, quiet
 from pclast_lite.seeding import seed_everything
 
@@ -26,7 +26,7 @@ def test_current_profile_reads_env(monkeypatch, value, expected):
 def test_current_profile_default_full(monkeypatch):
     monkeypatch.delenv("PCLAST_PROFILE")
     assert current_profile() == "full"
-    assert DataConfig.for_profile().num_transitions == 500_000
+    assert Settings.for_profile().data.num_transitions == 500_000
 
 
 @pytest.mark.parametrize("value", ["fast", "quickly", "0"])
@@ -38,16 +38,30 @@ def test_current_profile_invalid(monkeypatch, value):
     assert value in str(error.value)
 
 
-def test_data_config_for_profile(monkeypatch):
+def test_settings_for_profile(monkeypatch):
     assert PROFILES == ("full", "quick")
-    assert DataConfig.for_profile("full").num_transitions == 500_000
-    assert DataConfig.for_profile("quick").num_transitions == 100_000
-    assert DataConfig.for_profile().num_transitions == 100_000  # conftest: quick
+    full, quick = Settings.for_profile("full"), Settings.for_profile("quick")
+    assert full.data.num_transitions == 500_000 and quick.data.num_transitions == 100_000
+    assert Settings.for_profile().profile == "quick"  # conftest
     monkeypatch.setenv("PCLAST_PROFILE", "full")
-    assert DataConfig.for_profile().num_transitions == 500_000
-    assert DataConfig.for_profile("quick").seed == 0
+    assert Settings.for_profile() == full
+    assert quick.data.seed == 0
     with pytest.raises(ValueError, match="full"):
-        DataConfig.for_profile("medium")
+        Settings.for_profile("medium")
+
+
+def test_a_profile_changes_sizes_only():
+    full, quick = Settings.for_profile("full"), Settings.for_profile("quick")
+    # The model and every setting not in the profile table are the same in both profiles.
+    assert full.model == quick.model and full.planner == quick.planner
+    assert full.abstraction == quick.abstraction
+    assert (full.planning_data, full.planning_train) == (quick.planning_data, quick.planning_train)
+    for name in ("data", "train", "probe", "eval", "ppo", "cql", "rig"):
+        a, b = getattr(full, name).to_dict(), getattr(quick, name).to_dict()
+        differ = {k for k in a if a[k] != b[k]}
+        assert differ <= set(PROFILE_SIZES["full"][name]) | set(PROFILE_SIZES["quick"][name])
+    assert full.output_subfolder == "" and quick.output_subfolder == "quick"
+    assert full.planning_train_for(2).seed == 2 and full.planning_train.seed == 0
 
 
 @pytest.mark.parametrize(

@@ -7,7 +7,7 @@ import pytest
 import pclast_lite.data as data
 from pclast_lite import HALLWAY, ROOMS, SPIRAL, DataConfig, Maze
 from pclast_lite.data import SCHEMA_VERSION, collect, dataset_path, get_dataset, load, save
-from pclast_lite.io import arrays_sha256
+from pclast_lite.io import arrays_sha256, json_sha256
 
 N = 2000
 
@@ -28,6 +28,11 @@ def _arrays(path):
 
 
 def _resave(path, **arrays):
+    # Re-sign an edited meta record, so that a test reaches the check behind the checksum.
+    if "meta" in arrays:
+        meta = json.loads(str(arrays["meta"]))
+        meta["meta_sha256"] = json_sha256({k: v for k, v in meta.items() if k != "meta_sha256"})
+        arrays["meta"] = np.array(json.dumps(meta))
     with open(path, "wb") as handle:
         np.savez_compressed(handle, **arrays)
 

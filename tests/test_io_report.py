@@ -4,6 +4,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
+from pclast_lite.config import Settings
 from pclast_lite.io import arrays_sha256, atomic_write, write_json
 from pclast_lite.report import output_root, save_figure, save_results
 
@@ -57,13 +58,16 @@ def test_arrays_sha256():
     assert arrays_sha256([a[::2]]) == arrays_sha256([np.ascontiguousarray(a[::2])])
 
 
+QUICK, FULL = Settings.for_profile("quick"), Settings.for_profile("full")
+
+
 def test_output_root_env(tmp_output):
     assert output_root() == tmp_output
 
 
 def test_save_results(tmp_output):
     path = save_results(
-        "03_demo", metrics={"acc": 0.5}, config={"n": 3}, seeds=(1, 2), seconds=1.23456
+        "03_demo", QUICK, metrics={"acc": 0.5}, config={"n": 3}, seeds=(1, 2), seconds=1.23456
     )
     assert path == tmp_output / "results" / "quick" / "03_demo.json"
     record = json.loads(path.read_text())
@@ -77,9 +81,8 @@ def test_save_results(tmp_output):
     assert {"python", "numpy", "torch", "gymnasium"} <= set(record["versions"])
 
 
-def test_save_results_full_profile_not_in_subfolder(tmp_output, monkeypatch):
-    monkeypatch.setenv("PCLAST_PROFILE", "full")
-    path = save_results("03_demo", metrics={}, config={}, seeds=[0], seconds=0)
+def test_save_results_full_profile_not_in_subfolder(tmp_output):
+    path = save_results("03_demo", FULL, metrics={}, config={}, seeds=[0], seconds=0)
     assert path == tmp_output / "results" / "03_demo.json"
     assert json.loads(path.read_text())["profile"] == "full"
 
@@ -88,7 +91,7 @@ def test_save_figure(tmp_output):
     fig, ax = plt.subplots()
     ax.plot([0, 1], [1, 0])
     try:
-        path = save_figure(fig, "01_line_plot")
+        path = save_figure(fig, "01_line_plot", QUICK)
     finally:
         plt.close(fig)
     assert path == tmp_output / "figures" / "quick" / "01_line_plot.png"
@@ -103,9 +106,9 @@ def test_bad_names(tmp_output, name):
     fig = plt.figure()
     try:
         with pytest.raises(ValueError, match="NN_topic"):
-            save_figure(fig, name)
+            save_figure(fig, name, QUICK)
     finally:
         plt.close(fig)
     with pytest.raises(ValueError, match="NN_topic"):
-        save_results(name, metrics={}, config={}, seeds=[], seconds=0)
+        save_results(name, QUICK, metrics={}, config={}, seeds=[], seconds=0)
     assert not tmp_output.exists()

@@ -144,7 +144,7 @@ def test_adam_through_the_model_leaves_its_weights_alone(tiny_model):
         ({"elites": 1}, r"elites must be an int in \[2, samples=100\]"),
         ({"elites": 101}, r"elites must be an int in \[2, samples=100\]"),
         ({"horizon": 0}, "horizon must be a positive int"),
-        ({"init_std": 0.0}, "init_std must be a positive float"),
+        ({"init_std": 0.0}, "init_std must be a positive, finite float"),
     ],
 )
 def test_planner_config_validates(kwargs, match):

@@ -371,7 +371,8 @@ def test_fit_probe_is_deterministic_and_checks_shapes():
 
 
 def test_probe_config_profiles_and_validation():
-    assert pl.ProbeConfig.for_profile("full").steps > pl.ProbeConfig.for_profile("quick").steps
+    full, quick = pl.Settings.for_profile("full"), pl.Settings.for_profile("quick")
+    assert full.probe.steps > quick.probe.steps
     with pytest.raises(ValueError, match="steps"):
         pl.ProbeConfig(steps=0)
     with pytest.raises(ValueError, match="lr"):

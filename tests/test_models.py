@@ -14,9 +14,9 @@ from pclast_lite.models import (
     InverseModel,
     MixerEncoder,
     PclastMap,
+    PclastModel,
     Probe,
 )
-from pclast_lite.training import PclastModel
 
 B = 6
 LATENT = 16

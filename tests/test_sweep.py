@@ -1,11 +1,13 @@
 import json
 from dataclasses import replace
+from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 import torch
 
 import pclast_lite.sweep as sweep
-from pclast_lite.config import RIGConfig
+from pclast_lite.config import Settings
 from pclast_lite.device import run_parallel
 from pclast_lite.sweep import (
     RECORD_KEYS,
@@ -27,7 +29,7 @@ def fake_execute(monkeypatch):
     calls = []
     failing = set()
 
-    def execute(run, profile):
+    def execute(run, settings, dataset):
         calls.append(run.run_id)
         if run.run_id in failing:
             raise RuntimeError(f"boom in {run.run_id}")
@@ -38,8 +40,15 @@ def fake_execute(monkeypatch):
         }
 
     monkeypatch.setattr(sweep, "execute", execute)
-    monkeypatch.setattr(sweep, "_dataset_sha256", lambda maze: f"sha-of-{maze}")
+    monkeypatch.setattr(sweep, "get_dataset", _stub_walk)
     return calls, failing
+
+
+def _stub_walk(maze, config):
+    return SimpleNamespace(maze=maze, sha256=f"sha-of-{maze}")
+
+
+QUICK, FULL = Settings.for_profile("quick"), Settings.for_profile("full")
 
 
 def test_table1_has_the_papers_rows():
@@ -63,28 +72,28 @@ def test_run_validation_and_ids():
 
 
 def test_table1_runs_grid_and_filters():
-    full = table1_runs("full")
+    full = table1_runs(FULL)
     assert len(full) == 12 * 3 * 3
     assert len({r.run_id for r in full}) == len(full)
-    assert len(table1_runs("quick")) == 12
-    ppo = table1_runs("full", methods=["ppo"], mazes=["rooms"], seeds=[0])
+    assert len(table1_runs(QUICK)) == 12
+    ppo = table1_runs(FULL, methods=["ppo"], mazes=["rooms"], seeds=[0])
     assert [r.row for r in ppo] == [k for k in TABLE1_ROWS if k.startswith("PPO")]
-    assert len(table1_runs("full", representations=["vae"])) == 9
+    assert len(table1_runs(FULL, representations=["vae"])) == 9
     with pytest.raises(ValueError, match="no run"):
-        table1_runs("full", methods=["cql"], rewards=["dense"])
+        table1_runs(FULL, methods=["cql"], rewards=["dense"])
     with pytest.raises(ValueError, match="no run"):
-        table1_runs("full", mazes=[])
+        table1_runs(FULL, mazes=[])
 
 
 def test_results_folder_per_profile(tmp_path, monkeypatch):
     monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
-    assert results_folder("full") == tmp_path / "results" / "table1"
-    assert results_folder("quick") == tmp_path / "results" / "quick" / "table1"
+    assert results_folder(FULL) == tmp_path / "results" / "table1"
+    assert results_folder(QUICK) == tmp_path / "results" / "quick" / "table1"
 
 
 def test_record_schema_and_validation(tmp_path, fake_execute):
     run = Run("cql", "acro", "sparse", "hallway", 1)
-    record = run_one(run, "quick", tmp_path)
+    record = run_one(run, QUICK, tmp_path)
     path = tmp_path / f"{run.run_id}.json"
     assert set(RECORD_KEYS) <= set(record)
     assert record["status"] == "ok" and record["error"] is None
@@ -106,15 +115,15 @@ def test_record_schema_and_validation(tmp_path, fake_execute):
     path.write_text("{not json")
     with pytest.raises(ValueError, match="not a readable JSON"):
         load_record(path)
-    assert not is_finished(run, "quick", tmp_path)
+    assert not is_finished(run, QUICK, tmp_path, "sha-of-hallway")
 
 
 def test_resume_skips_finished_runs(tmp_path, fake_execute):
     calls, _ = fake_execute
-    runs = table1_runs("quick", methods=["cql"])
-    first = run_sweep(runs, "quick", tmp_path)
+    runs = table1_runs(QUICK, methods=["cql"])
+    first = run_sweep(runs, QUICK, tmp_path)
     assert len(calls) == 3 and all(r["status"] == "ok" for r in first)
-    second = run_sweep(runs, "quick", tmp_path)
+    second = run_sweep(runs, QUICK, tmp_path)
     assert len(calls) == 3
     assert second == first
     assert sorted(p.stem for p in tmp_path.glob("*.json")) == sorted(r.run_id for r in runs)
@@ -122,24 +131,26 @@ def test_resume_skips_finished_runs(tmp_path, fake_execute):
 
 def test_a_failed_run_is_isolated_and_retried(tmp_path, fake_execute):
     calls, failing = fake_execute
-    runs = table1_runs("quick", methods=["rig"])
+    runs = table1_runs(QUICK, methods=["rig"])
     failing.add(runs[1].run_id)
-    records = run_sweep(runs, "quick", tmp_path)
+    records = run_sweep(runs, QUICK, tmp_path)
     assert [r["status"] for r in records] == ["ok", "failed", "ok"]
     assert "boom in" in records[1]["error"] and "RuntimeError" in records[1]["error"]
     failing.clear()
-    again = run_sweep(runs, "quick", tmp_path)
+    again = run_sweep(runs, QUICK, tmp_path)
     assert calls[-1] == runs[1].run_id and len(calls) == 4
     assert [r["status"] for r in again] == ["ok", "ok", "ok"]
 
 
 def test_a_changed_config_reruns(tmp_path, fake_execute, monkeypatch):
     calls, _ = fake_execute
-    runs = table1_runs("quick", methods=["cql"], representations=["image"])
-    run_sweep(runs, "quick", tmp_path)
-    monkeypatch.setattr(sweep, "_dataset_sha256", lambda maze: "another walk")
-    assert not is_finished(runs[0], "quick", tmp_path)
-    run_sweep(runs, "quick", tmp_path)
+    runs = table1_runs(QUICK, methods=["cql"], representations=["image"])
+    run_sweep(runs, QUICK, tmp_path)
+    monkeypatch.setattr(
+        sweep, "get_dataset", lambda maze, config: SimpleNamespace(maze=maze, sha256="other")
+    )
+    assert not is_finished(runs[0], QUICK, tmp_path, "other")
+    run_sweep(runs, QUICK, tmp_path)
     assert len(calls) == 2
 
 
@@ -147,19 +158,17 @@ def test_cli_status_and_run(tmp_path, fake_execute, monkeypatch, capsys):
     monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
     argv = ["--profile", "quick", "--methods", "ppo", "--representations", "acro"]
     assert sweep._main(["status", *argv]) == 0
-    assert capsys.readouterr().out.split() == [
-        "pending",
-        "ppo-acro-dense-hallway-s0",
-        "pending",
-        "ppo-acro-sparse-hallway-s0",
-    ]
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1].split() == ["row", "ok", "failed", "invalid", "missing"]
+    assert lines[2].split()[-4:] == ["0", "0", "0", "1"] and lines[2].startswith("PPO + ACRO")
+    assert lines[-1].split() == ["total", "0", "0", "0", "2"]
     assert sweep._main(["table1", *argv]) == 0
     assert "2 of 2 runs ok" in capsys.readouterr().out
     sweep._main(["status", *argv])
-    assert capsys.readouterr().out.split()[::2] == ["done", "done"]
+    assert capsys.readouterr().out.splitlines()[-1].split() == ["total", "2", "0", "0", "0"]
     _, failing = fake_execute
     failing.add("ppo-acro-sparse-hallway-s0")
-    (results_folder("quick") / "ppo-acro-sparse-hallway-s0.json").unlink()
+    (results_folder(QUICK) / "ppo-acro-sparse-hallway-s0.json").unlink()
     assert sweep._main(["table1", *argv]) == 1
     assert "failed: ppo-acro-sparse-hallway-s0" in capsys.readouterr().err
     with pytest.raises(SystemExit):
@@ -183,19 +192,19 @@ def _resign(path, record):
 )
 def test_load_record_rejects_malformed_records(tmp_path, fake_execute, change, match):
     run = Run("ppo", "image", "sparse", "rooms", 0)
-    record = run_one(run, "quick", tmp_path)
+    record = run_one(run, QUICK, tmp_path)
     path = tmp_path / f"{run.run_id}.json"
     change(record)
     _resign(path, record)  # a valid checksum, so the check under test is the one that fires
     with pytest.raises(ValueError, match=match):
         load_record(path)
-    assert not is_finished(run, "quick", tmp_path)
+    assert not is_finished(run, QUICK, tmp_path, "sha-of-hallway")
 
 
 def test_run_config_holds_only_what_the_run_reads(fake_execute):
-    image = run_config(Run("cql", "image", "sparse", "hallway", 0), "full")
-    acro = run_config(Run("rig", "acro", "none", "hallway", 0), "full")
-    vae = run_config(Run("rig", "vae", "none", "hallway", 0), "full")
+    image = run_config(Run("cql", "image", "sparse", "hallway", 0), FULL, "x")
+    acro = run_config(Run("rig", "acro", "none", "hallway", 0), FULL, "x")
+    vae = run_config(Run("rig", "vae", "none", "hallway", 0), FULL, "x")
     assert "representation_model" not in image and "representation_model" in acro
     assert not any(k.startswith("vae_") for k in acro["method"])
     assert vae["method"]["vae_beta"] == 0.1 and "representation_model" not in vae
@@ -206,40 +215,38 @@ def test_run_config_holds_only_what_the_run_reads(fake_execute):
 
 def test_a_vae_change_reruns_the_vae_row_only(tmp_path, fake_execute, monkeypatch):
     calls, _ = fake_execute
-    runs = table1_runs("quick", methods=["rig"])
-    run_sweep(runs, "quick", tmp_path)
-    original = RIGConfig.for_profile
-    monkeypatch.setattr(
-        RIGConfig, "for_profile", lambda profile=None: replace(original(profile), vae_steps=7)
-    )
-    assert [is_finished(r, "quick", tmp_path) for r in runs] == [False, True, True]
-    run_sweep(runs, "quick", tmp_path)
+    runs = table1_runs(QUICK, methods=["rig"])
+    run_sweep(runs, QUICK, tmp_path)
+    changed = replace(QUICK, rig=replace(QUICK.rig, vae_steps=7))
+    finished = [is_finished(r, changed, tmp_path, "sha-of-hallway") for r in runs]
+    assert finished == [False, True, True]
+    run_sweep(runs, changed, tmp_path)
     assert calls[3:] == ["rig-vae-none-hallway-s0"]
 
 
 def test_a_dead_worker_leaves_failed_records(tmp_path, fake_execute, monkeypatch):
     calls, _ = fake_execute
-    runs = table1_runs("quick", methods=["cql"])
+    runs = table1_runs(QUICK, methods=["cql"])
 
     def dying_pool(function, calls_args, n_jobs):
         function(*calls_args[0])
         raise RuntimeError("A worker process managed by the executor was unexpectedly terminated")
 
     monkeypatch.setattr(sweep, "run_parallel", dying_pool)
-    records = run_sweep(runs, "quick", tmp_path, n_jobs=2)
+    records = run_sweep(runs, QUICK, tmp_path, n_jobs=2)
     assert [r["status"] for r in records].count("ok") == 1
     dead = [r for r in records if r["status"] == "failed"]
     assert len(dead) == 2 and all("unexpectedly terminated" in r["error"] for r in dead)
     assert len(calls) == 1
     monkeypatch.setattr(sweep, "run_parallel", run_parallel)
-    again = run_sweep(runs, "quick", tmp_path)  # the next call retries the two
+    again = run_sweep(runs, QUICK, tmp_path)  # the next call retries the two
     assert [r["status"] for r in again] == ["ok"] * 3 and len(calls) == 3
 
 
 def test_runs_are_single_threaded_wherever_they_run(tmp_path, fake_execute, monkeypatch):
     seen = []
 
-    def execute(run, profile):
+    def execute(run, settings, dataset):
         seen.append(torch.get_num_threads())
         return {"metrics": {}, "curve": {"steps": [], "success_rate": []}, "curve_unit": ""}
 
@@ -247,7 +254,18 @@ def test_runs_are_single_threaded_wherever_they_run(tmp_path, fake_execute, monk
     before = torch.get_num_threads()
     torch.set_num_threads(2)
     try:
-        run_one(Run("cql", "pclast", "sparse", "hallway", 0), "quick", tmp_path)
+        run_one(Run("cql", "pclast", "sparse", "hallway", 0), QUICK, tmp_path)
         assert seen == [1] and torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(before)
+
+
+def test_committed_table1_records_are_current():
+    # The 108 committed full-profile records must count as finished under today's code: a
+    # change to what a run's configuration holds would silently schedule the 16.5-core-hour
+    # sweep again. The walks are collected (a few seconds each) if the cache lacks them.
+    folder = Path(__file__).resolve().parents[1] / "results" / "table1"
+    runs = table1_runs(FULL)
+    checksums = sweep.walk_checksums([run.maze for run in runs], FULL)
+    stale = [r.run_id for r in runs if not is_finished(r, FULL, folder, checksums[r.maze])]
+    assert not stale, stale

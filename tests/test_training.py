@@ -11,10 +11,10 @@ from torch import nn
 import pclast_lite as pl
 import pclast_lite.training as training
 from pclast_lite.config import DataConfig, ModelConfig, TrainConfig
+from pclast_lite.models import PclastModel
 from pclast_lite.training import (
     SCHEMA_VERSION,
     Batch,
-    PclastModel,
     TrainResult,
     action_bins,
     contrastive_loss,

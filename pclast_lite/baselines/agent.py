@@ -1,14 +1,13 @@
-"""A trained baseline policy behind the planning harness's agent interface, and learning curves.
+"""A trained baseline policy as a harness :class:`~pclast_lite.harness.Agent`, and learning curves.
 
-The harness (:func:`pclast_lite.evaluation.evaluate`) runs any object with ``reset(goal_image)``,
-``act(observation)`` and the two timing lists, so a baseline is scored on the same pairs, with
-the same budget and success rule, as the planners. Learning curves use a second, smaller set of
-pairs (another seed), so that the final score is never measured on pairs a curve has seen.
+The harness runs any object with ``reset(goal_image)`` and ``act(observation)``, so a baseline
+is scored on the same pairs, with the same budget and success rule, as the planners. Learning
+curves use a second, smaller set of pairs (another seed), so that the final score is never
+measured on pairs a curve has seen.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
@@ -20,7 +19,7 @@ from stable_baselines3.common.logger import Logger
 from pclast_lite.baselines.features import image_index
 from pclast_lite.config import EvalConfig
 from pclast_lite.envs.maze import MAX_ACTION, Maze
-from pclast_lite.evaluation import EvaluationSet, evaluate, evaluation_set
+from pclast_lite.harness import EvaluationSet, evaluate, evaluation_set
 from pclast_lite.progress import progress_bar
 
 CURVE_PAIRS = 20
@@ -31,15 +30,10 @@ Policy = Callable[[int, int], np.ndarray]
 
 
 class PolicyAgent:
-    """Runs ``policy`` in the harness; its decision time is kept as the low-level time.
-
-    A model-free policy does no graph search, so each step records 0 high-level seconds.
-    """
+    """Runs a trained ``policy`` in the harness: a :class:`~pclast_lite.harness.Agent`."""
 
     def __init__(self, policy: Policy) -> None:
         self.policy = policy
-        self.high_level_seconds: list[float] = []
-        self.low_level_seconds: list[float] = []
         self._goal: int | None = None
 
     def reset(self, goal_image: np.ndarray) -> None:
@@ -50,14 +44,11 @@ class PolicyAgent:
         """The action ``(2,)`` in ``[-0.2, 0.2]²`` for the observation image ``(1, 100, 100)``."""
         if self._goal is None:
             raise RuntimeError("call reset(goal_image) before act()")
-        start = time.perf_counter()
         action = np.asarray(self.policy(int(image_index(observation)[0]), self._goal), np.float64)
-        self.low_level_seconds.append(time.perf_counter() - start)
-        self.high_level_seconds.append(0.0)
         return np.clip(action.reshape(2), -1.0, 1.0) * MAX_ACTION
 
 
-def curve_pairs(maze: Maze | str, eval_config: EvalConfig) -> EvaluationSet:
+def curve_pairs(maze: Maze, eval_config: EvalConfig) -> EvaluationSet:
     """The learning-curve pairs: :data:`CURVE_PAIRS` pairs drawn with the next pair seed."""
     config = replace(eval_config, pairs=CURVE_PAIRS, pair_seed=eval_config.pair_seed + 1)
     return evaluation_set(maze, config)

@@ -42,11 +42,11 @@ from pclast_lite.baselines.agent import LearningCurve, Policy, checkpoints
 from pclast_lite.baselines.features import PairFeatures, PixelAdam
 from pclast_lite.config import CQLConfig
 from pclast_lite.data import TransitionDataset
-from pclast_lite.device import DEVICE
+from pclast_lite.device import DEVICE, with_threads
 from pclast_lite.envs.maze import MAX_ACTION
 from pclast_lite.envs.observation import position_to_index
 from pclast_lite.envs.point_maze import SUCCESS_DISTANCE
-from pclast_lite.evaluation import EvaluationSet
+from pclast_lite.harness import EvaluationSet
 from pclast_lite.progress import progress
 from pclast_lite.seeding import seed_everything
 
@@ -262,6 +262,7 @@ class CQL:
         return self.act
 
 
+@with_threads
 def train_cql(
     dataset: TransitionDataset,
     table: np.ndarray | None,

@@ -43,7 +43,7 @@ def _scaled(action: Any) -> np.ndarray:
 class PairIndexEnv(gym.Env):
     """Goal-conditioned maze with observation ``[current pixel, goal pixel]`` (float32)."""
 
-    def __init__(self, maze: Maze | str, reward_type: str, episode_steps: int) -> None:
+    def __init__(self, maze: Maze, reward_type: str, episode_steps: int) -> None:
         self.maze_env = PointMazeEnv(maze, reward_type, max_episode_steps=episode_steps)
         self.observation_space = spaces.Box(0.0, float(PIXELS - 1), shape=(2,), dtype=np.float32)
         self.action_space = _action_space()
@@ -76,7 +76,7 @@ class LatentGoalEnv(gym.Env):
     true success for logging only; it never ends an episode.
     """
 
-    def __init__(self, maze: Maze | str, table: np.ndarray, episode_steps: int) -> None:
+    def __init__(self, maze: Maze, table: np.ndarray, episode_steps: int) -> None:
         table = check_table(table).astype(np.float64)
         if not isinstance(episode_steps, int) or episode_steps < 1:
             raise ValueError(f"episode_steps must be a positive int; got {episode_steps!r}")

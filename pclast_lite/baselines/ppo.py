@@ -20,9 +20,9 @@ from pclast_lite.baselines.agent import CurveCallback, LearningCurve, Policy, ch
 from pclast_lite.baselines.features import PairIndexExtractor, PixelAdam
 from pclast_lite.baselines.goal_env import PairIndexEnv
 from pclast_lite.config import PPOConfig
-from pclast_lite.device import DEVICE
+from pclast_lite.device import DEVICE, with_threads
 from pclast_lite.envs.maze import Maze
-from pclast_lite.evaluation import EvaluationSet
+from pclast_lite.harness import EvaluationSet
 
 
 def ppo_policy(model: PPO) -> Policy:
@@ -35,8 +35,9 @@ def ppo_policy(model: PPO) -> Policy:
     return policy
 
 
+@with_threads
 def train_ppo(
-    maze: Maze | str,
+    maze: Maze,
     table: np.ndarray | None,
     reward_type: str,
     steps: int,

@@ -18,9 +18,9 @@ from pclast_lite.baselines.agent import CurveCallback, LearningCurve, Policy, ch
 from pclast_lite.baselines.features import GoalDictExtractor
 from pclast_lite.baselines.goal_env import LatentGoalEnv
 from pclast_lite.config import RIGConfig
-from pclast_lite.device import DEVICE
+from pclast_lite.device import DEVICE, with_threads
 from pclast_lite.envs.maze import Maze
-from pclast_lite.evaluation import EvaluationSet
+from pclast_lite.harness import EvaluationSet
 
 
 def sac_policy(model: SAC) -> Policy:
@@ -39,8 +39,9 @@ def sac_policy(model: SAC) -> Policy:
     return policy
 
 
+@with_threads
 def train_rig(
-    maze: Maze | str, table: np.ndarray, config: RIGConfig, seed: int, pairs: EvaluationSet
+    maze: Maze, table: np.ndarray, config: RIGConfig, seed: int, pairs: EvaluationSet
 ) -> tuple[Policy, LearningCurve]:
     """Train SAC with hindsight goals for ``config.env_steps`` steps in the latent ``table``."""
     env = LatentGoalEnv(maze, table, config.episode_steps)

@@ -33,7 +33,7 @@ from torch.nn import functional as F
 from pclast_lite.baselines.features import PIXELS, normalise_table
 from pclast_lite.config import RIGConfig
 from pclast_lite.data import TransitionDataset
-from pclast_lite.device import DEVICE
+from pclast_lite.device import DEVICE, with_threads
 from pclast_lite.envs.observation import GRID_SIZE, position_to_index
 from pclast_lite.models import POOL_FACTORS, CompactEncoder
 from pclast_lite.progress import progress
@@ -76,6 +76,7 @@ class PixelVAE(nn.Module):
         return reconstruction + beta * kl, parts
 
 
+@with_threads
 def train_vae(
     dataset: TransitionDataset, config: RIGConfig, seed: int
 ) -> tuple[np.ndarray, dict[str, float]]:

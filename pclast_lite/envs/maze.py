@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -40,23 +41,62 @@ _BOUNDARY = (
 )
 
 
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
+"""Accepted maze names: they become part of cache file names, so no paths, dots or spaces."""
+
+_FREE_CHECK_GRID = 200
+"""Side of the grid of probe points on which a new maze must have at least one free point."""
+
+_SAMPLE_ROUNDS = 1000
+"""Rejection-sampling rounds :meth:`Maze.sample_free` tries before it gives up."""
+
+
+def as_real_array(value: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """``value`` as a finite float64 array of ``shape``, or a ``ValueError`` saying what is wrong.
+
+    Booleans, complex numbers and strings are refused rather than converted (NumPy would turn
+    ``True`` into 1.0 and drop an imaginary part).
+    """
+    raw = np.asarray(value)
+    elements = raw.ravel() if raw.dtype == object else ()
+    odd_element = any(isinstance(v, (bool, np.bool_, complex, str, bytes)) for v in elements)
+    if raw.dtype.kind not in "iuf" and (raw.dtype != object or odd_element):
+        raise ValueError(
+            f"{what} must hold real numbers (not booleans, complex numbers or strings); "
+            f"got {value!r}"
+        )
+    try:
+        array = raw.astype(np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{what} must hold real numbers; got {value!r}") from error
+    if array.shape != shape:
+        raise ValueError(f"{what} must have shape {shape}; got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{what} must be finite (no NaN or inf); got {array.tolist()}")
+    return array
+
+
 def _validate_walls(walls: Any) -> tuple[tuple[float, float, float, float], ...]:
     """Return ``walls`` as a tuple of float 4-tuples, or raise a ``ValueError`` saying why not."""
-    if any(isinstance(v, (bool, np.bool_)) for v in np.asarray(walls, dtype=object).ravel()):
-        raise ValueError(f"walls must hold numbers, not booleans; got {walls!r}")
+    expected = f"walls must be a list of (x1, y1, x2, y2) segments of numbers; got {walls!r}"
     try:
-        array = np.asarray(walls, dtype=np.float64)
-    except (TypeError, ValueError) as error:
-        raise ValueError(
-            f"walls must be a list of (x1, y1, x2, y2) segments of numbers; got {walls!r}"
-        ) from error
-    if array.size == 0:
+        raw = np.asarray(walls, dtype=object)
+    except ValueError as error:  # ragged rows NumPy cannot even hold
+        raise ValueError(expected) from error
+    ragged = raw.ndim == 1 and any(isinstance(v, (list, tuple, np.ndarray)) for v in raw)
+    if raw.ndim == 0 or ragged:
+        raise ValueError(expected)
+    if raw.ndim == 1 and raw.size == 0:
         return ()
-    if array.ndim != 2 or array.shape[1] != 4:
+    if raw.ndim != 2 or raw.shape[1] != 4:
         raise ValueError(
             f"walls must have shape (n, 4), one (x1, y1, x2, y2) row per segment; "
-            f"got shape {array.shape}"
+            f"got shape {raw.shape}"
         )
+    bad = [v for v in raw.ravel() if isinstance(v, (bool, np.bool_)) or not _is_real(v)]
+    if bad:
+        raise ValueError(f"{expected}, which holds {type(bad[0]).__name__} {bad[0]!r}")
+    array = raw.astype(np.float64)
     for index, row in enumerate(array):
         if not np.all(np.isfinite(row)):
             raise ValueError(
@@ -72,6 +112,10 @@ def _validate_walls(walls: Any) -> tuple[tuple[float, float, float, float], ...]
                 f"wall {index} {tuple(row.tolist())} has zero length; give two distinct ends"
             )
     return tuple(tuple(float(v) for v in row) for row in array)
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating))
 
 
 @dataclass(frozen=True)
@@ -94,8 +138,11 @@ class Maze:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "walls", _validate_walls(self.walls))
-        if not isinstance(self.name, str) or not self.name:
-            raise ValueError(f"name must be a non-empty string; got {self.name!r}")
+        if not isinstance(self.name, str) or not NAME_PATTERN.match(self.name):
+            raise ValueError(
+                "name must be 1-64 letters, digits, '-' or '_', starting with a letter or digit "
+                f"(it becomes part of cache file names); got {self.name!r}"
+            )
         if not (isinstance(self.wall_thickness, (int, float)) and 0 < self.wall_thickness < 0.1):
             raise ValueError(
                 f"wall_thickness must be a number in (0, 0.1); got {self.wall_thickness!r}"
@@ -109,6 +156,13 @@ class Maze:
             for end in ((x1, y1), (x2, y2)):
                 space.add(pymunk.Circle(space.static_body, self.radius, offset=end))
         object.__setattr__(self, "_space", space)
+        side = _FREE_CHECK_GRID
+        probe = np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2) + 0.5
+        if not np.any(self.is_free(probe / side)):
+            raise ValueError(
+                f"maze {self.name!r} has no free space: every point of a {side}x{side} grid over "
+                f"the unit square lies within {self.radius} of a wall; leave room for the mass"
+            )
 
     @property
     def radius(self) -> float:
@@ -195,14 +249,37 @@ class Maze:
         if n < 0:
             raise ValueError(f"n must be >= 0; got {n}")
         out = np.empty((0, 2))
-        while len(out) < n:
+        for _ in range(_SAMPLE_ROUNDS):
+            if len(out) >= n:
+                return out[:n]
             candidates = rng.uniform(0.0, 1.0, size=(max(2 * (n - len(out)), 16), 2))
             out = np.concatenate([out, candidates[self.is_free(candidates)]])
-        return out[:n]
+        if len(out) >= n:
+            return out[:n]
+        raise ValueError(
+            f"maze {self.name!r}: free space is too small to sample {n} positions "
+            f"({len(out)} found in {_SAMPLE_ROUNDS} rounds of rejection sampling)"
+        )
 
-    def step(self, position: tuple[float, float], action: tuple[float, float]) -> np.ndarray:
-        """Move from ``position`` along ``action`` (already within bounds), stopping at walls."""
-        return np.array(self._step(float(position[0]), float(position[1]), action[0], action[1]))
+    def step(self, position: Any, action: Any) -> np.ndarray:
+        """Move from the free ``position`` ``(x, y)`` along ``action`` ``(dx, dy)``; stop at walls.
+
+        ``action`` must lie in ``[-0.2, 0.2]²`` (the environment clips; this does not). Anything
+        else, a position inside a wall or outside the square included, is a ``ValueError``.
+        """
+        point = as_real_array(position, (2,), "position")
+        move = as_real_array(action, (2,), "action")
+        if np.any(np.abs(move) > MAX_ACTION):
+            raise ValueError(
+                f"action {tuple(move.tolist())} must lie in [-{MAX_ACTION}, {MAX_ACTION}] per "
+                "coordinate; clip it first"
+            )
+        if not self.is_free(point)[0]:
+            raise ValueError(
+                f"position {tuple(point.tolist())} is not a free position of maze {self.name!r} "
+                "(inside a wall or outside the unit square)"
+            )
+        return np.array(self._step(point[0], point[1], move[0], move[1]))
 
     def _step(self, x: float, y: float, dx: float, dy: float) -> tuple[float, float]:
         space = self._space

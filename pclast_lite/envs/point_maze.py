@@ -25,7 +25,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze
+from pclast_lite.envs.maze import MAX_ACTION, Maze, as_real_array, get_maze
 from pclast_lite.envs.observation import GRID_SIZE, render_observations
 
 SUCCESS_DISTANCE = 0.03
@@ -151,13 +151,9 @@ class PointMazeEnv(gym.Env):
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """Move by ``action`` (clipped to ``[-0.2, 0.2]``) and return the Gymnasium 5-tuple."""
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (2,):
-            raise ValueError(f"action must have shape (2,), (dx, dy); got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite; got {a.tolist()}")
-        a = np.clip(a, -MAX_ACTION, MAX_ACTION)
-        self._position = self.maze.step(self._position, a)
+        a = np.clip(as_real_array(action, (2,), "action (dx, dy)"), -MAX_ACTION, MAX_ACTION)
+        # The position is always free here, so the checked Maze.step is not needed.
+        self._position = np.array(self.maze._step(*self._position, *a))
         self._steps += 1
         info = {"dense_level_before": self._dense_level}
         reward = float(self.compute_reward(self._position, self._goal, info))

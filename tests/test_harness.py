@@ -1,17 +1,16 @@
-"""The planning harness: evaluation pairs, SPL on hand-computed paths, episodes, summaries."""
+"""The harness: evaluation pairs, SPL on hand-computed paths, episodes, summaries, timing."""
 
 import math
+import time
 
 import numpy as np
 import pytest
 
-import pclast_lite as pl
-from pclast_lite import evaluation
-from pclast_lite.config import AbstractionConfig, EvalConfig, PlannerConfig
+from pclast_lite.config import EvalConfig
 from pclast_lite.envs.maze import HALLWAY, Maze
 from pclast_lite.envs.observation import pixel_center
-from pclast_lite.evaluation import (
-    PLANNER_ROWS,
+from pclast_lite.harness import (
+    Agent,
     Episode,
     evaluate,
     evaluation_set,
@@ -20,10 +19,6 @@ from pclast_lite.evaluation import (
     spl,
     summarize,
 )
-from pclast_lite.hierarchy import build_hierarchy
-from pclast_lite.planner import Planner
-
-pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def test_spl_on_hand_computed_paths():
@@ -67,11 +62,14 @@ def test_evaluation_set_is_fixed_valid_and_budgeted():
 
 
 class StraightLine:
-    """A scripted agent: reads its pixel and the goal's pixel and moves straight at the goal."""
+    """A scripted agent: reads its pixel and the goal's pixel and moves straight at the goal.
+
+    It reports a made-up split of each step's time, as a planner reports encode / search /
+    solve, so that the harness's bookkeeping of parts can be checked.
+    """
 
     def __init__(self) -> None:
-        self.high_level_seconds: list[float] = []
-        self.low_level_seconds: list[float] = []
+        self.step_parts = {"think": 0.001, "look": 0.0005}
 
     @staticmethod
     def _where(image: np.ndarray) -> np.ndarray:
@@ -82,8 +80,6 @@ class StraightLine:
         self.goal = self._where(goal_image)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        self.high_level_seconds.append(0.0)
-        self.low_level_seconds.append(0.001)
         return np.clip(self.goal - self._where(observation), -0.2, 0.2)
 
 
@@ -98,7 +94,8 @@ def test_run_episode_reaches_a_goal_in_open_space():
     assert episode.path_length == pytest.approx(
         0.2 * np.sqrt(2) + np.hypot(0.2, 0.1) + 0.2, abs=0.01
     )
-    assert len(episode.low_level_seconds) == 3
+    assert len(episode.step_seconds) == 3 and all(s > 0 for s in episode.step_seconds)
+    assert episode.parts == {"think": [0.001] * 3, "look": [0.0005] * 3}
 
 
 def test_run_episode_stops_at_the_budget():
@@ -118,7 +115,8 @@ def test_straight_line_fails_behind_a_wall_and_the_summary_says_so():
     # Stuck at a wall still counts as near when the wall is within 0.1 of the goal.
     assert summary["success_rate"] <= summary["near_rate"] <= 100
     assert 0 < summary["spl"] < summary["success_rate"] / 100
-    assert summary["low_level_ms"] == pytest.approx(1.0)
+    assert summary["think_ms"] == pytest.approx(1.0) and summary["look_ms"] == pytest.approx(0.5)
+    assert summary["step_ms"] > 0
     assert summary["mean_steps"] >= summary["mean_optimal_steps"]
 
 
@@ -130,59 +128,10 @@ def test_summarize_wants_one_episode_per_pair():
 
 def test_summary_of_all_failures_has_nan_steps():
     pairs = evaluation_set(HALLWAY, EvalConfig(pairs=2, training_seeds=(0,)))
-    episodes = [Episode(np.stack([s, s]), False, [0.0], [0.0]) for s in pairs.starts]
+    episodes = [Episode(np.stack([s, s]), False, [0.0]) for s in pairs.starts]
     summary = summarize(episodes, pairs)
     assert summary["success_rate"] == 0.0 and summary["spl"] == 0.0
     assert math.isnan(summary["mean_steps"])
-
-
-def test_planner_rows_run_end_to_end_on_an_untrained_model(tiny_model):
-    model = tiny_model
-    rng = np.random.default_rng(0)
-    walk = rng.uniform(0, 1, (400, 2))
-    hierarchy = build_hierarchy(
-        model.map_latents(model.encode_positions(walk)), AbstractionConfig(clusters=(8, 4, 3, 2))
-    )
-    pairs = evaluation_set(HALLWAY, EvalConfig(pairs=2, training_seeds=(0,), budget_extra=1))
-    config = PlannerConfig(horizon=2, iterations=2, samples=10, elites=2)
-    for cost, levels in PLANNER_ROWS.values():
-        planner = Planner(model, config, hierarchy, levels, cost, seed=0)
-        episodes, summary = evaluate(planner, pairs)
-        assert len(episodes) == 2
-        assert set(summary) >= {"success_rate", "spl", "high_level_ms", "low_level_ms", "seconds"}
-        assert all(len(e.low_level_seconds) == e.steps for e in episodes)
-
-
-def test_planner_is_repeatable(tiny_model):
-    model = tiny_model
-    pairs = evaluation_set(HALLWAY, EvalConfig(pairs=2, training_seeds=(0,), budget_extra=2))
-    config = PlannerConfig(horizon=2, iterations=2, samples=10, elites=2)
-    runs = [evaluate(Planner(model, config, seed=3), pairs)[0] for _ in range(2)]
-    for a, b in zip(*runs, strict=True):
-        np.testing.assert_array_equal(a.positions, b.positions)
-
-
-def test_planner_rejects_bad_combinations(tiny_model):
-    model = tiny_model
-    config = PlannerConfig()
-    with pytest.raises(ValueError, match="cost must be one of"):
-        Planner(model, config, cost="l1")
-    with pytest.raises(ValueError, match="levels must be a positive int"):
-        Planner(model, config, levels=0)
-    with pytest.raises(ValueError, match="needs a hierarchy"):
-        Planner(model, config, levels=2)
-    hierarchy = build_hierarchy(
-        np.random.default_rng(0).normal(size=(50, 3)), AbstractionConfig(clusters=(4,))
-    )
-    with pytest.raises(ValueError, match="use cost='pclast'"):
-        Planner(model, config, hierarchy, levels=2, cost="acro")
-    with pytest.raises(ValueError, match=r"levels must be in \[1, 2\]"):
-        Planner(model, config, hierarchy, levels=3)
-    planner = Planner(model, config)
-    with pytest.raises(RuntimeError, match="reset"):
-        planner.act(np.zeros((1, 100, 100), dtype=np.uint8))
-    with pytest.raises(ValueError, match=r"\(1, 100, 100\)"):
-        planner.reset(np.zeros((100, 100)))
 
 
 @pytest.mark.parametrize(
@@ -201,38 +150,29 @@ def test_eval_config_validates(kwargs, match):
         EvalConfig(**fields)
 
 
-def test_eval_config_profiles():
-    assert EvalConfig.for_profile("full").pairs == 100
-    assert EvalConfig.for_profile("full").training_seeds == (0, 1, 2)
-    assert EvalConfig.for_profile("full").mazes == ("hallway", "rooms", "spiral")
-    assert EvalConfig.for_profile("quick").training_seeds == (0,)
-    assert EvalConfig.for_profile("quick").mazes == ("hallway",)
 
 
-def test_evaluate_rows_rejects_unknown_rows():
-    with pytest.raises(ValueError, match="unknown planner rows"):
-        evaluation.evaluate_rows(
-            "hallway",
-            0,
-            ["7-level"],
-            EvalConfig(pairs=1, training_seeds=(0,)),
-            PlannerConfig(),
-            AbstractionConfig(),
-        )
+class Sleeper(StraightLine):
+    """Takes a known time per decision, so the harness's clock can be checked against it."""
+
+    def __init__(self) -> None:
+        self.step_parts: dict[str, float] = {}
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        time.sleep(0.02)
+        return super().act(observation)
 
 
-def test_evaluate_grid_covers_every_maze_and_seed(tiny_model, monkeypatch, tmp_cache):
-    # A tiny untrained model stands in for the full-profile one; the grid's bookkeeping is
-    # what is under test.
-    monkeypatch.setattr(evaluation, "planning_model", lambda maze, seed: tiny_model)
-    monkeypatch.setattr(
-        evaluation, "get_dataset", lambda maze, config: pl.collect(maze, 500, seed=0)
-    )
-    config = EvalConfig(pairs=2, training_seeds=(0, 1), mazes=("hallway", "rooms"), budget_extra=1)
-    planner = PlannerConfig(horizon=1, iterations=1, samples=4, elites=2)
-    rows = ["low-level + PCLaSt", "2-level + PCLaSt"]
-    grid = evaluation.evaluate_grid(rows, config, planner, AbstractionConfig(clusters=(4,)))
-    assert set(grid) == {("hallway", 0), ("hallway", 1), ("rooms", 0), ("rooms", 1)}
-    for results in grid.values():
-        assert list(results) == rows
-        assert all(len(episodes) == 2 for episodes, _ in results.values())
+def test_harness_times_each_decision():
+    episode = run_episode(Sleeper(), OPEN, np.array([0.1, 0.1]), np.array([0.7, 0.4]), 20)
+    assert all(0.02 <= s < 0.2 for s in episode.step_seconds)
+    assert episode.parts == {}
+
+
+def test_evaluate_accepts_any_agent_and_refuses_other_objects():
+    pairs = evaluation_set(OPEN, EvalConfig(pairs=3, training_seeds=(0,)))
+    assert isinstance(StraightLine(), Agent)
+    _, summary = evaluate(StraightLine(), pairs)
+    assert summary["success_rate"] == 100.0
+    with pytest.raises(TypeError, match="reset"):
+        evaluate(object(), pairs)

@@ -1,0 +1,167 @@
+"""Table 1 assembled from run records and planner results, and compared with the paper.
+
+A table maps ``(row, maze)`` to ``(mean, standard error)`` of the success rate (%) over training
+seeds. The model-free rows come from the sweep's records (:mod:`pclast_lite.sweep`), the
+planner rows from notebook 05's results (:mod:`pclast_lite.planning`); :mod:`pclast_lite.paper`
+holds the paper's numbers. Two cells are compared by their gap in combined standard errors,
+with each standard error counted as at least one point, so that two cells of 0.0 ± 0.0 are level
+rather than infinitely apart.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from pclast_lite import paper
+from pclast_lite.config import Settings
+from pclast_lite.harness import mean_and_standard_error
+from pclast_lite.report import results_dir
+from pclast_lite.sweep import TABLE1_ROWS, Run
+
+Cell = tuple[float, float]
+"""``(mean, standard error)`` of a success rate in %."""
+
+Table = dict[tuple[str, str], Cell]
+"""``(row, maze) -> cell``."""
+
+PLANNER_ROWS = ("low-level + PCLaSt", "2-level + PCLaSt", "5-level + PCLaSt")
+"""The planner rows Table 1 shows (the paper's two, and our 2-level planner between them)."""
+
+MIN_STANDARD_ERROR = 1.0
+"""Smallest standard error (points) a comparison counts: see the module docstring."""
+
+
+def sweep_cells(records: Iterable[dict[str, Any]]) -> Table:
+    """Mean ± s.e. over seeds of the success rate of every (row, maze) in ``records``."""
+    per_cell: dict[tuple[str, str], list[float]] = {}
+    for record in records:
+        run = Run(**record["run"])
+        per_cell.setdefault((run.row, run.maze), []).append(record["metrics"]["success_rate"])
+    return {key: mean_and_standard_error(values) for key, values in per_cell.items()}
+
+
+def planner_cells(settings: Settings, rows: Iterable[str] = PLANNER_ROWS) -> Table | None:
+    """The planner ``rows`` from ``results/05_planning.json`` of ``settings``' profile.
+
+    ``None`` when notebook 05 has not run in that profile, or ran on other evaluation pairs
+    (its recorded ``eval`` configuration differs from ``settings.eval``).
+    """
+    path = results_dir(settings) / "05_planning.json"
+    if not path.is_file():
+        return None
+    record = json.loads(path.read_text(encoding="utf-8"))
+    if record["config"]["eval"] != json.loads(json.dumps(settings.eval.to_dict())):
+        return None
+    cells = record["metrics"]["table"]
+    return {
+        (row, name): tuple(cells[f"{row} | {name}"]["success_rate"])
+        for row in rows
+        for name in settings.eval.mazes
+    }
+
+
+def z_gap(a: Cell, b: Cell) -> float:
+    """``(a − b)`` in combined standard errors, each at least :data:`MIN_STANDARD_ERROR`."""
+    scale = math.hypot(max(a[1], MIN_STANDARD_ERROR), max(b[1], MIN_STANDARD_ERROR))
+    return (a[0] - b[0]) / scale
+
+
+def clearly_beats(table: Table, better: str, worse: str, maze: str) -> bool:
+    """``better`` is ahead of ``worse`` on ``maze`` by more than 2 combined standard errors."""
+    return z_gap(table[better, maze], table[worse, maze]) > 2.0
+
+
+def within(table: Table, row_a: str, row_b: str, maze: str) -> bool:
+    """The two rows are within 2 combined standard errors of each other on ``maze``."""
+    return abs(z_gap(table[row_a, maze], table[row_b, maze])) < 2.0
+
+
+def ahead(table: Table, better: str, worse: str, mazes: Iterable[str]) -> bool:
+    """``better``'s mean is above ``worse``'s on every maze of ``mazes``."""
+    return all(table[better, m][0] > table[worse, m][0] for m in mazes)
+
+
+def paper_gaps(table: Table, rows: Iterable[str], mazes: Iterable[str]) -> dict[str, float]:
+    """``"row | maze" -> z_gap(ours, paper)`` for every cell where the paper has a value."""
+    gaps = {}
+    for row in rows:
+        for maze in mazes:
+            reported = paper.cell(paper.TABLE1, row, maze)
+            if reported is not None and (row, maze) in table:
+                gaps[f"{row} | {maze}"] = z_gap(table[row, maze], reported)
+    return gaps
+
+
+def _claims(mazes: tuple[str, ...]) -> dict[str, Callable[[Table], bool]]:
+    """The paper's claims about Table 1 as predicates on a table, over the columns ``mazes``."""
+
+    def images_fail(t: Table) -> bool:
+        rows = ("PPO (dense)", "PPO (sparse)", "CQL (sparse)")
+        return all(t[row, m][0] <= 15.0 for row in rows for m in mazes)
+
+    def ppo_representations_beat_images(t: Table) -> bool:
+        return all(
+            ahead(t, f"PPO + {rep} ({r})", f"PPO ({r})", mazes)
+            for rep in ("ACRO", "PCLaSt")
+            for r in ("dense", "sparse")
+        )
+
+    def ppo_pclast_beats_acro(t: Table) -> bool:
+        return all(
+            ahead(t, f"PPO + PCLaSt ({r})", f"PPO + ACRO ({r})", mazes) for r in ("dense", "sparse")
+        )
+
+    def cql_representations_beat_images(t: Table) -> bool:
+        rows = ("CQL + ACRO (sparse)", "CQL + PCLaSt (sparse)")
+        return all(ahead(t, row, "CQL (sparse)", mazes) for row in rows)
+
+    def cql_pclast_beats_acro_on_hallway(t: Table) -> bool:
+        return ahead(t, "CQL + PCLaSt (sparse)", "CQL + ACRO (sparse)", ["hallway"])
+
+    def cql_level_elsewhere(t: Table) -> bool:
+        others = [m for m in mazes if m != "hallway"]
+        return all(within(t, "CQL + PCLaSt (sparse)", "CQL + ACRO (sparse)", m) for m in others)
+
+    def rig_representations_beat_vae(t: Table) -> bool:
+        return all(ahead(t, f"RIG + {rep}", "RIG", mazes) for rep in ("ACRO", "PCLaSt"))
+
+    def rig_acro_matches_pclast(t: Table) -> bool:
+        return all(
+            t["RIG + ACRO", m][0] >= t["RIG + PCLaSt", m][0]
+            or within(t, "RIG + ACRO", "RIG + PCLaSt", m)
+            for m in mazes
+        )
+
+    def planner_beats_model_free(t: Table) -> bool:
+        best = {m: max(t[row, m][0] for row in TABLE1_ROWS) for m in mazes}
+        return all(t["5-level + PCLaSt", m][0] > best[m] for m in mazes)
+
+    return {
+        "PPO and CQL on images stay at or below 15 % on every maze": images_fail,
+        "PPO: ACRO and PCLaSt both beat images, every maze and reward": (
+            ppo_representations_beat_images
+        ),
+        "PPO: PCLaSt beats ACRO, every maze and reward": ppo_pclast_beats_acro,
+        "CQL: ACRO and PCLaSt both beat images, every maze": cql_representations_beat_images,
+        "CQL: PCLaSt beats ACRO on Hallway": cql_pclast_beats_acro_on_hallway,
+        "CQL: PCLaSt and ACRO within 2 combined s.e. of each other on Rooms and Spiral": (
+            cql_level_elsewhere
+        ),
+        "RIG: ACRO and PCLaSt both beat the VAE, every maze": rig_representations_beat_vae,
+        "RIG: ACRO matches or beats PCLaSt, every maze (the paper's RIG rows)": (
+            rig_acro_matches_pclast
+        ),
+        "the 5-level planner beats every model-free row, every maze": planner_beats_model_free,
+    }
+
+
+CLAIMS = tuple(_claims(paper.MAZES))
+"""The paper's claims about Table 1's maze columns (§4.2 and §4.4), as sentences."""
+
+
+def check_claims(table: Table, mazes: tuple[str, ...] = paper.MAZES) -> dict[str, bool]:
+    """Whether each of :data:`CLAIMS` holds in ``table`` on ``mazes`` (the paper's three)."""
+    return {claim: bool(holds(table)) for claim, holds in _claims(mazes).items()}
