@@ -433,23 +433,17 @@ def test_ppo_image_extractor_is_a_linear_layer_on_images():
 
 @pytest.mark.parametrize("table", [None, "positions"])
 def test_train_ppo_runs(table):
-    config = replace(
-        QUICK.ppo, n_envs=2, n_steps=64, batch_size=64, curve_points=2
-    )
+    config = replace(QUICK.ppo, n_envs=2, n_steps=64, batch_size=64, curve_points=2)
     pairs = curve_pairs(HALLWAY, QUICK_EVAL)
     features = None if table is None else _positions_table()
-    policy, curve, steps = train_ppo(
-        HALLWAY, features, "sparse", 200, config, seed=0, pairs=pairs
-    )
+    policy, curve, steps = train_ppo(HALLWAY, features, "sparse", 200, config, seed=0, pairs=pairs)
     assert steps == 256  # whole rollouts of n_envs · n_steps
     assert curve.steps == [128, 256]
     assert np.all(np.abs(policy(10, 20)) <= 1.0)
 
 
 def test_train_ppo_is_repeatable():
-    config = replace(
-        QUICK.ppo, n_envs=2, n_steps=64, batch_size=64, curve_points=1
-    )
+    config = replace(QUICK.ppo, n_envs=2, n_steps=64, batch_size=64, curve_points=1)
     pairs = curve_pairs(HALLWAY, QUICK_EVAL)
     runs = [train_ppo(HALLWAY, None, "dense", 128, config, seed=4, pairs=pairs) for _ in "ab"]
     for current, goal in ((10, 20), (5050, 9000)):
@@ -483,9 +477,7 @@ def test_sb3_training_writes_no_log_folders(tmp_path, monkeypatch):
     # stable-baselines3's default logger makes <tmp>/SB3-<date> at every learn() call.
     monkeypatch.setenv("TMPDIR", str(tmp_path))
     monkeypatch.setattr(tempfile, "tempdir", None)
-    config = replace(
-        QUICK.ppo, n_envs=2, n_steps=64, batch_size=64, curve_points=1
-    )
+    config = replace(QUICK.ppo, n_envs=2, n_steps=64, batch_size=64, curve_points=1)
     train_ppo(
         HALLWAY, _positions_table(), "dense", 128, config, 0, curve_pairs(HALLWAY, QUICK_EVAL)
     )

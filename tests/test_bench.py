@@ -1,18 +1,70 @@
+import time
+
+import psutil
+import pytest
 import torch
 
-from pclast_lite.bench import bench_cql, bench_env, main
+from pclast_lite import bench
+from pclast_lite.bench import bench_cql, bench_env, bench_threads, main
 
 
-def test_bench_env_reports_every_maze():
+def test_bench_env_times_the_collection_it_reports(monkeypatch):
+    real_collect = bench.collect
+
+    def slow_collect(*args, **kwargs):
+        time.sleep(0.2)
+        return real_collect(*args, **kwargs)
+
+    monkeypatch.setattr(bench, "collect", slow_collect)
     rows = bench_env(num_transitions=2000)
     assert [r["maze"] for r in rows] == ["hallway", "rooms", "spiral"]
-    assert all(r["maze_steps_per_s"] > 0 and r["renders_per_s"] > 0 for r in rows)
+    for row in rows:
+        assert 0.2 <= row["dataset_s"] < 5.0, row
+        assert row["maze_steps_per_s"] == pytest.approx(2000 / row["dataset_s"])
+        assert row["env_steps_per_s"] > 1000 and row["renders_per_s"] > 10_000, row
 
 
-def test_bench_cql_times_each_setting_on_one_thread(capsys):
+def test_bench_cql_reports_milliseconds_per_update(monkeypatch, capsys):
+    def update(self, batch):
+        time.sleep(0.01)
+        return {}
+
+    monkeypatch.setattr(bench.CQL, "update", update)
     threads = torch.get_num_threads()
-    rows = bench_cql(updates=2)
-    assert len(rows) == 4 and all(r["ms_per_update"] > 0 for r in rows)
+    rows = bench_cql(updates=3)
+    assert len(rows) == 4
+    # 10 ms of sleep per update, plus the sampling of a batch
+    assert all(10.0 <= r["ms_per_update"] < 60.0 for r in rows), rows
     assert torch.get_num_threads() == threads
     assert main(["cql", "--updates", "1"]) == 0
     assert capsys.readouterr().out.count("ms per update") == 4
+
+
+def test_bench_threads_runs_each_workload_alone_and_beside_a_busy_process(monkeypatch):
+    seen = []
+
+    def probe():
+        children = psutil.Process().children()
+        seen.append((torch.get_num_threads(), any(c.is_running() for c in children)))
+        time.sleep(0.01)
+
+    monkeypatch.setattr(bench, "_workloads", lambda repeats: {"probe": probe})
+    (row,) = bench_threads(repeats=1, cores=2)
+    # warm-up and timed call, for 1 and 2 threads, alone then loaded
+    assert seen == [(1, False)] * 2 + [(2, False)] * 2 + [(1, True)] * 2 + [(2, True)] * 2
+    assert set(row) == {
+        "workload",
+        "1_threads_alone_ms",
+        "2_threads_alone_ms",
+        "1_threads_loaded_ms",
+        "2_threads_loaded_ms",
+    }
+    assert all(10.0 <= row[k] < 200.0 for k in row if k != "workload"), row
+    assert not psutil.Process().children()  # the busy process is gone
+
+
+def test_bench_threads_workloads_run():
+    workloads = bench._workloads(repeats=1)
+    assert set(workloads) == {"training step", "planning step", "sweep update"}
+    for work in workloads.values():
+        work()

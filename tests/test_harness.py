@@ -150,8 +150,6 @@ def test_eval_config_validates(kwargs, match):
         EvalConfig(**fields)
 
 
-
-
 class Sleeper(StraightLine):
     """Takes a known time per decision, so the harness's clock can be checked against it."""
 

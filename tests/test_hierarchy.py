@@ -213,3 +213,11 @@ def test_waypoint_seconds_times_every_pair():
     assert np.all(seconds > 0)
     with pytest.raises(ValueError, match="must match"):
         waypoint_seconds(hierarchy, currents, currents[:2], 2)
+
+
+def test_path_is_the_weighted_shortest_path_or_none():
+    level = _line_level(4, weights={(1, 2): 5.0})
+    assert level.path(0, 3) == [0, 1, 2, 3]
+    assert level.path(2, 2) == [2]
+    level.graph.remove_edge(1, 2)
+    assert level.path(0, 3) is None

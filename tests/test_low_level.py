@@ -10,6 +10,7 @@ from pclast_lite.low_level import (
     PclastCost,
     adam_plan,
     cem,
+    cem_iterations,
     latent_objective,
     rollout,
 )
@@ -150,3 +151,16 @@ def test_adam_through_the_model_leaves_its_weights_alone(tiny_model):
 def test_planner_config_validates(kwargs, match):
     with pytest.raises(ValueError, match=match):
         PlannerConfig(**kwargs)
+
+
+def test_cem_iterations_trace_the_solve_that_cem_returns():
+    config = PlannerConfig(horizon=3, iterations=4, samples=50, elites=5, sample_output=False)
+    trace = list(cem_iterations(point_mass, config, torch.Generator().manual_seed(1)))
+    plan = cem(point_mass, config, torch.Generator().manual_seed(1))
+    assert len(trace) == 4
+    torch.testing.assert_close(plan, trace[-1].mean.clamp(-0.2, 0.2))
+    for step in trace:
+        assert step.samples.shape == (50, 3, 2) and step.elites.shape == (5, 3, 2)
+        assert torch.all(step.costs.topk(5, largest=False).values <= step.costs.median())
+    widths = [step.std.mean().item() for step in trace]
+    assert widths == sorted(widths, reverse=True)  # the Gaussian narrows

@@ -25,6 +25,7 @@ def test_reproduce_runs_notebook_in_profile(tmp_path, monkeypatch, capsys):
         [
             "import os; print(os.environ['PCLAST_PROFILE'])",
             "print(os.environ['PCLAST_QUIET'], os.getcwd())",
+            "import time; time.sleep(1.5)",
         ],
     )
     assert reproduce.main(["--profile", "quick", "--notebooks", str(tmp_path)]) == 0
@@ -36,7 +37,9 @@ def test_reproduce_runs_notebook_in_profile(tmp_path, monkeypatch, capsys):
     record = notebook.metadata["pclast_lite"]
     assert {"profile", "seconds", "date", "versions"} <= set(record)
     assert record["profile"] == "quick"
-    assert record["seconds"] >= 0
+    # The stamp is the notebook's own run time: at least the 1.5 s it sleeps, and not the
+    # whole test session's.
+    assert 1.5 <= record["seconds"] < 60
     assert "numpy" in record["versions"]
     # the caller's environment is restored
     assert os.environ["PCLAST_PROFILE"] == "full"
@@ -62,3 +65,20 @@ def test_main_unknown_only_raises(tmp_path):
 def test_run_notebook_bad_profile(tmp_path):
     with pytest.raises(ValueError, match="profile"):
         reproduce.run_notebook(tmp_path / "00_x.ipynb", "medium", timeout=10)
+
+
+def test_help_is_fast_and_says_it_rewrites_the_notebooks():
+    import subprocess
+    import sys
+    import time
+
+    start = time.perf_counter()
+    out = subprocess.run(
+        [sys.executable, "-m", "pclast_lite.reproduce", "--help"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert time.perf_counter() - start < 5.0  # no torch import before argparse
+    assert "REWRITES the tracked notebook files" in out
+    assert "default: full" in out and "default: 7200" in out

@@ -1,7 +1,9 @@
 """Losses, gradient routing, batches, training, checkpoints and the model cache."""
 
+import dataclasses
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -646,3 +648,64 @@ def test_numpy_conveniences_accept_float64_latents():
     assert model.map_latents(phi).shape == (2, SMALL.map_dim)
     assert model.predict(phi, np.zeros((2, 2))).shape == (2, SMALL.latent_dim)
     assert model.probe_positions(phi).shape == (2, 2)
+
+
+def test_get_model_takes_the_walk_it_is_given(tmp_cache, monkeypatch):
+    config = TrainConfig(steps=2, batch_size=16, log_every=1)
+    walk = pl.get_dataset("hallway", CACHE_DATA)
+
+    def no_load(*args, **kwargs):
+        raise AssertionError("get_model loaded the walk although it was given")
+
+    monkeypatch.setattr(training, "get_dataset", no_load)
+    given = training.get_model("hallway", CACHE_MODEL, config, CACHE_DATA, dataset=walk)
+    assert given.model.config == CACHE_MODEL
+    other = pl.collect("hallway", 2000, seed=1)
+    with pytest.raises(ValueError, match="is not the walk"):
+        training.get_model("hallway", CACHE_MODEL, config, CACHE_DATA, dataset=other)
+
+
+def test_planning_model_uses_the_settings_planning_stage(tmp_cache, monkeypatch):
+    seen = []
+    monkeypatch.setattr(
+        training,
+        "get_model",
+        lambda maze, model, train, data, dataset=None: (
+            seen.append((train, data)) or TrainResult(model=PclastModel(SMALL))
+        ),
+    )
+    settings = pl.Settings.for_profile("quick")
+    training.planning_model("hallway", 2, settings)
+    train_config, data_config = seen[0]
+    assert train_config == dataclasses.replace(settings.planning_train, seed=2)
+    assert data_config == settings.planning_data == pl.Settings.for_profile("full").data
+
+
+_CONCURRENT_TRAIN = """
+import sys
+import pclast_lite as pl
+from pclast_lite import training
+from tests.test_training import CACHE_DATA, CACHE_MODEL
+trained = []
+real = training.train
+training.train = lambda *a: trained.append(1) or real(*a)
+training.get_model("hallway", CACHE_MODEL, pl.TrainConfig(steps=40, batch_size=64), CACHE_DATA)
+print(len(trained))
+"""
+
+
+def test_two_processes_asking_for_one_model_train_it_once(tmp_cache):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    pl.get_dataset("hallway", CACHE_DATA)  # both processes then start training at once
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PCLAST_CACHE_DIR": str(tmp_cache), "PYTHONPATH": str(root)}
+    workers = [
+        subprocess.Popen([sys.executable, "-c", _CONCURRENT_TRAIN], env=env, stdout=subprocess.PIPE)
+        for _ in range(2)
+    ]
+    trained = sorted(int(worker.communicate()[0]) for worker in workers)
+    assert trained == [0, 1]
+    assert len(list((tmp_cache / "models").glob("*.pt"))) == 1

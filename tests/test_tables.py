@@ -1,0 +1,99 @@
+"""Table 1 assembled from records, compared cell by cell, and the paper's numbers."""
+
+import json
+import math
+from dataclasses import asdict
+
+import pytest
+
+from pclast_lite import paper, tables
+from pclast_lite.config import Settings
+from pclast_lite.sweep import TABLE1_ROWS, Run
+
+
+def _record(method, representation, reward, maze, seed, success):
+    run = Run(method, representation, reward, maze, seed)
+    return {"run": asdict(run), "metrics": {"success_rate": success}}
+
+
+def test_sweep_cells_average_over_seeds():
+    records = [
+        _record("ppo", "image", "dense", "hallway", 0, 10.0),
+        _record("ppo", "image", "dense", "hallway", 1, 20.0),
+        _record("ppo", "image", "dense", "hallway", 2, 30.0),
+        _record("cql", "acro", "sparse", "rooms", 0, 7.0),
+    ]
+    cells = tables.sweep_cells(records)
+    mean, se = cells["PPO (dense)", "hallway"]
+    assert mean == 20.0 and se == pytest.approx(10.0 / math.sqrt(3))
+    assert cells["CQL + ACRO (sparse)", "rooms"] == (7.0, 0.0)
+    assert len(cells) == 2
+
+
+def test_z_gap_floors_each_standard_error_at_one_point():
+    assert tables.z_gap((10.0, 0.0), (0.0, 0.0)) == pytest.approx(10 / math.sqrt(2))
+    assert tables.z_gap((10.0, 3.0), (4.0, 4.0)) == pytest.approx(6 / 5)
+    assert tables.z_gap((4.0, 4.0), (10.0, 3.0)) == pytest.approx(-6 / 5)
+
+
+def test_comparisons_of_rows():
+    table = {("A", "m"): (50.0, 2.0), ("B", "m"): (40.0, 2.0), ("C", "m"): (47.0, 1.0)}
+    assert tables.clearly_beats(table, "A", "B", "m")  # 10 / 2.83 = 3.5 s.e.
+    assert not tables.clearly_beats(table, "A", "C", "m")
+    assert tables.within(table, "A", "C", "m") and not tables.within(table, "A", "B", "m")
+    assert tables.ahead(table, "C", "B", ["m"]) and not tables.ahead(table, "B", "C", ["m"])
+
+
+def _full_table(value):
+    rows = [*TABLE1_ROWS, *tables.PLANNER_ROWS]
+    return {(row, m): value(row, m) for row in rows for m in paper.MAZES}
+
+
+def test_the_papers_own_table_satisfies_its_claims_that_it_states():
+    reported = _full_table(lambda row, m: paper.cell(paper.TABLE1, row, m) or (0.0, 0.0))
+    claims = tables.check_claims(reported)
+    assert list(claims) == list(tables.CLAIMS)
+    assert claims["PPO: PCLaSt beats ACRO, every maze and reward"]
+    assert claims["the 5-level planner beats every model-free row, every maze"]
+    assert claims["CQL: PCLaSt beats ACRO on Hallway"]
+    # The paper's own RIG rows: PCLaSt is behind or level.
+    assert claims["RIG: ACRO matches or beats PCLaSt, every maze (the paper's RIG rows)"]
+
+
+def test_claims_fail_on_a_table_that_contradicts_them():
+    flat = tables.check_claims(_full_table(lambda row, m: (20.0, 1.0)))
+    assert not flat["PPO: PCLaSt beats ACRO, every maze and reward"]
+    assert not flat["PPO and CQL on images stay at or below 15 % on every maze"]
+    assert flat["CQL: PCLaSt and ACRO within 2 combined s.e. of each other on Rooms and Spiral"]
+
+
+def test_paper_gaps_cover_the_cells_the_paper_reports():
+    ours = _full_table(lambda row, m: (50.0, 1.0))
+    gaps = tables.paper_gaps(ours, [*TABLE1_ROWS, *tables.PLANNER_ROWS], paper.MAZES)
+    assert "2-level + PCLaSt | hallway" not in gaps  # not in the paper's table
+    assert len(gaps) == (len(TABLE1_ROWS) + 2) * 3
+    assert gaps["PPO (dense) | hallway"] == pytest.approx((50.0 - 6.7) / math.hypot(1.0, 1.0))
+
+
+def test_paper_numbers_as_printed():
+    assert paper.cell(paper.TABLE1, "5-level + PCLaSt", "rooms") == (89.52, 10.21)
+    assert paper.cell(paper.TABLE2, "PCLaSt", "rooms") == (89.6, 10.2)
+    assert paper.cell(paper.TABLE1, "low-level + PCLaSt", paper.SAWYER) is None
+    assert paper.cell(paper.TABLE1, "2-level + PCLaSt", "hallway") is None
+    assert set(paper.TABLE1) <= {*TABLE1_ROWS, *tables.PLANNER_ROWS}
+    assert paper.SEARCH_MS[2] / paper.SEARCH_MS[5] == pytest.approx(paper.SEARCH_SPEEDUP, 0.01)
+
+
+def test_planner_cells_need_results_of_the_same_pairs(tmp_output):
+    settings = Settings.for_profile("quick")
+    assert tables.planner_cells(settings) is None
+    folder = tmp_output / "results" / "quick"
+    folder.mkdir(parents=True)
+    table = {f"{row} | hallway": {"success_rate": [60.0, 2.0]} for row in tables.PLANNER_ROWS}
+    record = {"config": {"eval": settings.eval.to_dict()}, "metrics": {"table": table}}
+    (folder / "05_planning.json").write_text(json.dumps(record))
+    cells = tables.planner_cells(settings)
+    assert cells == {(row, "hallway"): (60.0, 2.0) for row in tables.PLANNER_ROWS}
+    record["config"]["eval"]["pairs"] = 7
+    (folder / "05_planning.json").write_text(json.dumps(record))
+    assert tables.planner_cells(settings) is None
