@@ -113,7 +113,7 @@ class ModelConfig(_Config):
     """Width of the two hidden layers of ψ."""
 
     map_dim: int = 32
-    """Size of the PcLast state s̄ = ψ(ŝ)."""
+    """Size of the PCLaSt state s̄ = ψ(ŝ)."""
 
     d_m: int = 2
     """Positives are x_{t+d} with d ~ U(1, d_m) (paper eq. 5)."""

@@ -1,4 +1,4 @@
-"""Abstract transition graphs over PcLast states and the high-level planners over them.
+"""Abstract transition graphs over PCLaSt states and the high-level planners over them.
 
 * An abstraction level (paper §3.5 and Appendix "Transition Model Generation"): k-means with
   ``k`` clusters over ψ(φ(x)) of the offline walk; an edge ``c_i → c_j`` when the walk moves
@@ -94,7 +94,7 @@ class AbstractLevel:
         return len(self.centroids)
 
     def assign(self, mapped: np.ndarray) -> np.ndarray:
-        """Cluster of each PcLast state ``(n, map_dim)``: the nearest centroid (paper φ_d)."""
+        """Cluster of each PCLaSt state ``(n, map_dim)``: the nearest centroid (paper φ_d)."""
         mapped = np.atleast_2d(np.asarray(mapped, dtype=np.float64))
         if mapped.shape[1] != self.centroids.shape[1]:
             raise ValueError(
@@ -118,7 +118,7 @@ class AbstractLevel:
         return None if path is None else path[1]
 
     def waypoint(self, current: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, int]:
-        """Paper Algorithm 2 on PcLast states ``(map_dim,)``: the waypoint and its node.
+        """Paper Algorithm 2 on PCLaSt states ``(map_dim,)``: the waypoint and its node.
 
         When no path leads to the target's cluster (the nucleus filter can cut the graph) the
         target itself is returned, so the low-level planner still heads for it.
@@ -133,7 +133,7 @@ class AbstractLevel:
 
 
 def build_level(mapped_walk: np.ndarray, k: int, seed: int, mass: float = 0.9) -> AbstractLevel:
-    """k-means over the walk's PcLast states ``(n + 1, map_dim)`` and the nucleus graph."""
+    """k-means over the walk's PCLaSt states ``(n + 1, map_dim)`` and the nucleus graph."""
     labels, centroids = kmeans(mapped_walk, k, seed)
     graph = nx.DiGraph()
     graph.add_nodes_from(range(k))

@@ -1,8 +1,8 @@
-"""The networks of PcLast (paper §3.2-3.4 and Appendix "Network Architecture").
+"""The networks of PCLaSt (paper §3.2-3.4 and Appendix "Network Architecture").
 
 * encoder φ: observation image -> latent state ŝ (256-d); trained only by the inverse loss;
 * multi-step inverse model f_AC(ŝ_t, ŝ_{t+k}; k) -> a_t (paper eq. 1-2);
-* PcLast map ψ: ŝ -> s̄, with the learnable scalars α, β of the contrastive likelihood
+* PCLaSt map ψ: ŝ -> s̄, with the learnable scalars α, β of the contrastive likelihood
   (paper eq. 3-6);
 * forward model δ(ŝ_t, a_t) -> Gaussian over ŝ_{t+1} (paper §3.4);
 * probe: ŝ -> true position, to measure what φ knows (paper Appendix, "Latent Representation
@@ -167,7 +167,7 @@ class InverseModel(nn.Module):
 
 
 class PclastMap(nn.Module):
-    """The PcLast map ψ: a 3-layer MLP with LeakyReLU, hidden 512 (paper Appendix).
+    """The PCLaSt map ψ: a 3-layer MLP with LeakyReLU, hidden 512 (paper Appendix).
 
     Also holds α and β of the contrastive likelihood
     P(y = 1 | ŝ_A, ŝ_B) = σ(e^α − e^β ‖ψ(ŝ_A) − ψ(ŝ_B)‖²) (paper eq. 3-4).
@@ -180,7 +180,7 @@ class PclastMap(nn.Module):
         self.beta = nn.Parameter(torch.zeros(()))
 
     def forward(self, s: torch.Tensor) -> torch.Tensor:
-        """Map latents ``(B, latent)`` to PcLast states ``(B, out_dim)``."""
+        """Map latents ``(B, latent)`` to PCLaSt states ``(B, out_dim)``."""
         return self.net(s)
 
     def logit(self, m_a: torch.Tensor, m_b: torch.Tensor) -> torch.Tensor:
@@ -278,7 +278,7 @@ class PclastModel(nn.Module):
         return self._batched(lambda x: self.encoder(torch.as_tensor(x, device=DEVICE)), images)
 
     def map_latents(self, latents: np.ndarray) -> np.ndarray:
-        """ψ of latents ``(n, latent_dim)``: PcLast states ``(n, map_dim)``."""
+        """ψ of latents ``(n, latent_dim)``: PCLaSt states ``(n, map_dim)``."""
         return self._batched(lambda s: self.map(_float32(s)), latents)
 
     def predict(self, latents: np.ndarray, actions: np.ndarray) -> np.ndarray:

@@ -131,3 +131,9 @@ SEARCH_SPEEDUP = 3.8
 def cell(table: dict[str, dict[str, Cell]], row: str, column: str) -> Cell:
     """The paper's ``(mean, s.e.)`` of ``row`` in ``column``, ``None`` where it has none."""
     return table.get(row, {}).get(column)
+
+
+def text(table: dict[str, dict[str, Cell]], row: str, column: str) -> str:
+    """A cell as printed in comparisons: ``"97.8 ± 4.9"``, or ``"-"`` where the paper has none."""
+    value = cell(table, row, column)
+    return "-" if value is None else f"{value[0]:.1f} ± {value[1]:.1f}"

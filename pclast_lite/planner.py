@@ -53,7 +53,7 @@ class Planner:
         if levels > 1 and hierarchy is None:
             raise ValueError(f"levels={levels} needs a hierarchy; pass one or use levels=1")
         if levels > 1 and cost != "pclast":
-            raise ValueError("the hierarchy's waypoints are PcLast states; use cost='pclast'")
+            raise ValueError("the hierarchy's waypoints are PCLaSt states; use cost='pclast'")
         if hierarchy is not None and not 1 <= levels <= len(hierarchy.levels) + 1:
             raise ValueError(f"levels must be in [1, {len(hierarchy.levels) + 1}]; got {levels}")
         self.model = model.eval()

@@ -1,0 +1,108 @@
+"""The Table 1 sweep on a real Ray cluster: a head and a worker node started as `ray start` does.
+
+Two quick-profile runs go through Ray's joblib backend into one shared results folder; their
+records must equal those of the default backend, and a second sweep must skip them. Ray is
+installed from ``requirements-ray.txt`` (``make setup`` and CI do it); CI sets
+``PCLAST_REQUIRE_RAY=1`` so that this test can never be skipped there.
+"""
+
+import os
+import shutil
+import socket
+import subprocess
+import tempfile
+from pathlib import Path
+
+import joblib
+import pytest
+
+from pclast_lite import sweep
+from pclast_lite.config import Settings
+
+if os.environ.get("PCLAST_REQUIRE_RAY") == "1":
+    import ray
+    from ray.util.joblib import register_ray
+else:
+    ray = pytest.importorskip("ray")
+    from ray.util.joblib import register_ray
+
+QUICK = Settings.for_profile("quick")
+RUNS = [
+    sweep.Run("cql", "image", "sparse", "hallway", 0),
+    sweep.Run("ppo", "image", "sparse", "hallway", 0),
+]
+# What may differ between two records of the same run: when it ran and how long things took.
+VOLATILE = {"seconds", "sha256", "versions"}
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def _ray(*args: str, env: dict[str, str]) -> None:
+    ray_cli = shutil.which("ray")
+    assert ray_cli, "the `ray` command is missing: pip install -r requirements-ray.txt"
+    subprocess.run([ray_cli, *args], env=env, check=True, capture_output=True, timeout=180)
+
+
+@pytest.fixture
+def cluster(tmp_cache):
+    """A head node and one worker node on this machine, one CPU each, stopped afterwards."""
+    # Ray's sockets live under its temp folder, whose path must stay short.
+    temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")
+    port = _free_port()
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "PCLAST_CACHE_DIR": str(tmp_cache)}
+    common = ["--num-cpus=1", "--object-store-memory=100000000", "--disable-usage-stats"]
+    try:
+        _ray(
+            "start",
+            "--head",
+            f"--port={port}",
+            f"--temp-dir={temp}",
+            "--include-dashboard=false",
+            *common,
+            env=env,
+        )
+        _ray("start", f"--address=127.0.0.1:{port}", *common, env=env)
+        ray.init(address=f"127.0.0.1:{port}")
+        yield ray.nodes()
+    finally:
+        ray.shutdown()
+        subprocess.run(
+            [shutil.which("ray") or "ray", "stop", "--force"],
+            env=env,
+            check=False,
+            capture_output=True,
+        )
+        shutil.rmtree(temp, ignore_errors=True)
+
+
+def _stable(record: dict) -> dict:
+    stable = {k: v for k, v in record.items() if k not in VOLATILE}
+    stable["metrics"] = {
+        k: v for k, v in record["metrics"].items() if k != "seconds" and not k.endswith("_ms")
+    }
+    return stable
+
+
+def test_sweep_on_a_ray_cluster_matches_the_default_backend(cluster, tmp_path):
+    alive = [node for node in cluster if node["Alive"]]
+    assert len(alive) == 2, "the head and the worker node must both be up"
+    shared, local = tmp_path / "shared", tmp_path / "local"
+    register_ray()
+    with joblib.parallel_config(backend="ray"):
+        on_ray = sweep.run_sweep(RUNS, QUICK, shared, n_jobs=2)
+    assert [r["status"] for r in on_ray] == ["ok", "ok"], [r["error"] for r in on_ray]
+    by_default = sweep.run_sweep(RUNS, QUICK, local, n_jobs=1)
+    assert [_stable(r) for r in on_ray] == [_stable(r) for r in by_default]
+    # The records were written by the cluster's worker processes, into the shared folder.
+    assert sorted(p.name for p in Path(shared).glob("*.json")) == sorted(
+        f"{run.run_id}.json" for run in RUNS
+    )
+    stamps = {p.name: p.stat().st_mtime_ns for p in Path(shared).glob("*.json")}
+    with joblib.parallel_config(backend="ray"):
+        again = sweep.run_sweep(RUNS, QUICK, shared, n_jobs=2)
+    assert again == on_ray
+    assert stamps == {p.name: p.stat().st_mtime_ns for p in Path(shared).glob("*.json")}
