@@ -27,7 +27,7 @@ from pclast_lite.config import CQLConfig, ModelConfig, PlannerConfig, Settings
 from pclast_lite.data import collect
 from pclast_lite.device import one_thread, torch_threads
 from pclast_lite.envs import HALLWAY, PRESETS, PointMazeEnv, render_observations
-from pclast_lite.models import PclastModel
+from pclast_lite.models import ForwardModel, InverseModel, PclastModel, RefinedNetworks
 from pclast_lite.planner import Planner
 from pclast_lite.training import sample_batch, training_step
 
@@ -118,7 +118,13 @@ def _workloads(repeats: int) -> dict[str, Callable[[], None]]:
             loss.backward()
             optimizer.step()
 
-    planner = Planner(model.eval(), PlannerConfig(), levels=1, cost="pclast", seed=0)
+    # The default planner's networks; untrained ones cost the same per step.
+    refined = RefinedNetworks(
+        ForwardModel(model_config.latent_dim), InverseModel(model_config.latent_dim, 1)
+    )
+    planner = Planner(
+        model.eval(), PlannerConfig(), levels=1, cost="pclast", seed=0, refined=refined
+    )
     planner.reset(dataset.observations(np.array([0]))[0])
     images = dataset.observations(np.arange(1, repeats + 1))
 

@@ -25,6 +25,7 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
         "rig": {"env_steps": 50_000},
         "planning_data": {"num_transitions": 500_000},
         "planning_train": {"steps": 5000},
+        "refine": {"forward_steps": 20_000, "inverse_steps": 5000},
     },
     "quick": {
         "data": {"num_transitions": 100_000},
@@ -38,6 +39,7 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
         # (README, "Deviations"), so quick trims mazes, seeds and pairs instead.
         "planning_data": {"num_transitions": 500_000},
         "planning_train": {"steps": 5000},
+        "refine": {"forward_steps": 2000, "inverse_steps": 2000},
     },
 }
 """The profiles: for each, the fields each stage's configuration sets away from its defaults."""
@@ -209,6 +211,15 @@ class AbstractionConfig(_Config):
 SOLVER_NAMES = ("cem", "adam")
 """The accepted values of :attr:`PlannerConfig.solver`."""
 
+PLANNER_CHOICES: dict[str, tuple[str, ...]] = {
+    "networks": ("joint", "refined"),
+    "finish": ("none", "phi_target", "inverse"),
+    "waypoints": ("centroid", "state"),
+    "refinement": ("paper", "corridor"),
+    "search": ("dijkstra", "table"),
+}
+"""The accepted values of :class:`PlannerConfig`'s named options."""
+
 
 @dataclass(frozen=True)
 class PlannerConfig(_Config):
@@ -241,9 +252,51 @@ class PlannerConfig(_Config):
     adam_lr: float = 0.1
     """Adam's learning rate on the unsquashed actions u, where a = 0.2·tanh(u)."""
 
+    networks: str = "refined"
+    """``joint``: δ and f_AC as trained with φ (the paper); ``refined``: δ and a one-step inverse
+    model refitted on the frozen φ afterwards (:mod:`pclast_lite.refine`, notebook 04)."""
+
+    finish: str = "inverse"
+    """The last step: ``none`` (the paper: the same cost to the end), ``phi_target`` (the
+    official code: once in the goal's finest cluster, the cost is ‖ŝ − φ(x_goal)‖²) or
+    ``inverse`` (once ψ rates the goal reachable, P(y = 1) > ½ of eq. 3, the action is the
+    one-step inverse model's f(φ(x_t), φ(x_goal)))."""
+
+    waypoints: str = "centroid"
+    """A cluster's waypoint: its ``centroid`` (the paper) or the ψ of its walk ``state`` nearest
+    the centroid."""
+
+    refinement: str = "corridor"
+    """Algorithm 1's coarse-to-fine rule: ``paper`` (each level heads for the coarser level's
+    waypoint) or ``corridor`` (each level plans to the target's own cluster within the clusters
+    of the coarser level's path, so that a level cannot add a detour)."""
+
+    search: str = "dijkstra"
+    """``dijkstra`` (a search per step, as the paper times it) or ``table`` (next hops computed
+    once per graph; the same answers). Applies to the ``paper`` refinement, whose searches span
+    whole levels; a corridor's search runs on the corridor."""
+
+    @classmethod
+    def paper(cls, **changes: Any) -> PlannerConfig:
+        """The paper's planner: joint networks, no special last step, centroids, Algorithm 1 as
+        written, a search per step; ``changes`` override fields (e.g. ``solver="adam"``)."""
+        paper = {
+            "networks": "joint",
+            "finish": "none",
+            "waypoints": "centroid",
+            "refinement": "paper",
+            "search": "dijkstra",
+        }
+        return cls(**{**paper, **changes})
+
     def __post_init__(self) -> None:
         if self.solver not in SOLVER_NAMES:
             raise ValueError(f"solver must be one of {SOLVER_NAMES}; got {self.solver!r}")
+        for name, accepted in PLANNER_CHOICES.items():
+            if getattr(self, name) not in accepted:
+                raise ValueError(f"{name} must be one of {accepted}; got {getattr(self, name)!r}")
+        if not isinstance(self.sample_output, bool):
+            raise ValueError(f"sample_output must be True or False; got {self.sample_output!r}")
         for name in ("horizon", "iterations", "samples", "adam_steps"):
             _positive_int(name, getattr(self, name))
         if not isinstance(self.elites, int) or not 2 <= self.elites <= self.samples:
@@ -252,6 +305,39 @@ class PlannerConfig(_Config):
             )
         _positive_float("init_std", self.init_std)
         _positive_float("adam_lr", self.adam_lr)
+
+
+@dataclass(frozen=True)
+class RefineConfig(_Config):
+    """δ and a one-step inverse model refitted on the trained, frozen φ (beyond the paper)."""
+
+    forward_steps: int
+    """Adam steps of δ with §3.4's squared error (notebook 04 measures 5K, 20K and 50K)."""
+
+    inverse_steps: int
+    """Adam steps of the one-step inverse model (eq. 1 with k = 1)."""
+
+    batch_size: int = 512
+    """Transitions per step (the joint training's)."""
+
+    lr: float = 1e-3
+    """Initial learning rate; it decays to 0 on a cosine."""
+
+    forward_hidden: int = 512
+    """Width of δ's hidden layers (the paper's δ)."""
+
+    seed: int = 0
+    """Seed of initialisation and batch sampling."""
+
+    log_every: int = 500
+    """Steps between two entries of the loss logs."""
+
+    def __post_init__(self) -> None:
+        for name in ("forward_steps", "inverse_steps", "batch_size", "forward_hidden"):
+            _positive_int(name, getattr(self, name))
+        _positive_int("log_every", self.log_every)
+        _non_negative_int("seed", self.seed)
+        _positive_float("lr", self.lr)
 
 
 @dataclass(frozen=True)
@@ -514,6 +600,9 @@ class Settings:
     planning_train: TrainConfig
     """Training of the planners' and baselines' models; its seed is set per training seed."""
 
+    refine: RefineConfig
+    """δ and the one-step inverse model refitted on the planning models' frozen φ."""
+
     abstraction: AbstractionConfig
     """The abstraction levels of the n-level planner."""
 
@@ -547,6 +636,7 @@ class Settings:
             probe=ProbeConfig(**sizes["probe"]),
             planning_data=DataConfig(**sizes["planning_data"]),
             planning_train=TrainConfig(**sizes["planning_train"]),
+            refine=RefineConfig(**sizes["refine"]),
             abstraction=AbstractionConfig(**sizes.get("abstraction", {})),
             planner=PlannerConfig(**sizes.get("planner", {})),
             eval=EvalConfig(**sizes["eval"]),

@@ -36,6 +36,19 @@ from pclast_lite.progress import progress
 NEAR_DISTANCE = 0.1
 """The goal's neighbourhood for ``near_rate``: the paper's outermost dense-reward band."""
 
+PINNED_MOTION = 0.05
+"""A failed episode is *pinned* when its last :data:`PINNED_STEPS` steps moved less than this..."""
+
+PINNED_STEPS = 20
+"""...and it ends within :data:`PINNED_WALL` of a wall's surface."""
+
+PINNED_WALL = 0.03
+
+OUTCOMES = ("success", "near miss", "pinned", "detour")
+"""How :func:`outcome` sorts episodes: reached the goal; came within 0.1 but missed the 0.03
+radius; never came near and ended stuck against a wall; never came near and spent the budget
+moving elsewhere."""
+
 
 @runtime_checkable
 class Agent(Protocol):
@@ -126,6 +139,31 @@ def run_episode(
     episode.positions = np.array(positions)
     episode.success = bool(terminated)
     return episode
+
+
+def outcome(episode: Episode, goal: np.ndarray, maze: Maze) -> str:
+    """The :data:`OUTCOMES` class of one episode towards ``goal``."""
+    if episode.success:
+        return "success"
+    distance = np.linalg.norm(episode.positions - np.asarray(goal), axis=1)
+    if distance.min() < NEAR_DISTANCE:
+        return "near miss"
+    last = episode.positions[-(PINNED_STEPS + 1) :]
+    moved = float(np.linalg.norm(np.diff(last, axis=0), axis=1).sum())
+    at_wall = maze.wall_distance(last[-1:])[0] - maze.radius < PINNED_WALL
+    return "pinned" if moved < PINNED_MOTION and at_wall else "detour"
+
+
+def truncate(episode: Episode, budget: int) -> Episode:
+    """``episode`` as it would have ended with a step budget of ``budget``."""
+    if episode.steps <= budget:
+        return episode
+    return Episode(
+        positions=episode.positions[: budget + 1],
+        success=False,
+        step_seconds=episode.step_seconds[:budget],
+        parts={k: v[:budget] for k, v in episode.parts.items()},
+    )
 
 
 def spl(success: np.ndarray, optimal_length: np.ndarray, path_length: np.ndarray) -> float:

@@ -25,10 +25,12 @@ import torch
 
 from pclast_lite.config import PlannerConfig
 from pclast_lite.envs.maze import MAX_ACTION
-from pclast_lite.models import PclastModel
+from pclast_lite.models import ForwardModel, PclastModel
 
 
-def rollout(model: PclastModel, start: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+def rollout(
+    forward_model: ForwardModel, start: torch.Tensor, actions: torch.Tensor
+) -> torch.Tensor:
     """Latents ŝ_1..ŝ_T ``(M, T, latent)`` predicted by δ's mean from ŝ_0 ``(latent,)``.
 
     ``actions`` is ``(M, T, 2)``: ``M`` candidate sequences of ``T`` actions.
@@ -36,7 +38,7 @@ def rollout(model: PclastModel, start: torch.Tensor, actions: torch.Tensor) -> t
     state = start.expand(actions.shape[0], -1)
     states = []
     for t in range(actions.shape[1]):
-        state, _ = model.forward_model(state, actions[:, t])
+        state, _ = forward_model(state, actions[:, t])
         states.append(state)
     return torch.stack(states, dim=1)
 
@@ -72,9 +74,9 @@ Objective = Callable[[torch.Tensor], torch.Tensor]
 """Maps candidate action sequences ``(M, T, 2)`` to their costs ``(M,)``."""
 
 
-def latent_objective(model: PclastModel, start: torch.Tensor, cost: Cost) -> Objective:
+def latent_objective(forward_model: ForwardModel, start: torch.Tensor, cost: Cost) -> Objective:
     """The objective of problem (app_traj_opt): ``cost`` of δ's rollout from ŝ_0 = ``start``."""
-    return lambda actions: cost(rollout(model, start, actions))
+    return lambda actions: cost(rollout(forward_model, start, actions))
 
 
 def _initial_mean(config: PlannerConfig, warm_start: torch.Tensor | None) -> torch.Tensor:

@@ -17,6 +17,7 @@ images, is an embedding lookup) and :class:`MixerEncoder` (the paper's 2-layer M
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from itertools import pairwise
 from typing import Any
 
@@ -290,3 +291,17 @@ class PclastModel(nn.Module):
     def probe_positions(self, latents: np.ndarray) -> np.ndarray:
         """The probe's estimate of the true position from latents, ``(n, 2)``."""
         return self._batched(lambda s: self.probe(_float32(s)), latents)
+
+
+@dataclass
+class RefinedNetworks:
+    """δ and a one-step inverse model refitted on a trained model's frozen φ, with their logs.
+
+    :mod:`pclast_lite.refine` trains them; a :class:`~pclast_lite.planner.Planner` with
+    ``PlannerConfig.networks = "refined"`` plans with them instead of the joint δ and f_AC.
+    """
+
+    forward_model: ForwardModel
+    one_step_inverse: InverseModel
+    log: dict[str, list[dict[str, float]]] = field(default_factory=dict)
+    seconds: float = 0.0

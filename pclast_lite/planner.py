@@ -8,6 +8,12 @@ Each step of model predictive control (paper Algorithm 1 and §3.5):
 3. low level: CEM (or Adam) through δ minimises the cost towards the waypoint;
 4. execute the first action only; the rest of the sequence warm-starts the next solve.
 
+Beyond the paper (:class:`~pclast_lite.config.PlannerConfig`, notebook 04 measures each):
+δ may be the one refitted on the frozen φ (``networks = "refined"``), and the last step may be
+taken by a one-step inverse model once ψ rates the goal reachable (``finish = "inverse"``):
+the goal is then one action away, and an inverse model answers "which action gets me there"
+directly, where the cost through δ only ranks candidate actions by δ's imprecise predictions.
+
 The cost is ``pclast`` (``‖ψ(ŝ_t) − s̄*‖²``) or ``acro`` (``‖ŝ_t − ŝ*‖²`` in φ's raw latent
 space, a paper row that has no high level, since the paper does not cluster ACRO).
 """
@@ -20,9 +26,10 @@ import numpy as np
 import torch
 
 from pclast_lite.config import PlannerConfig
+from pclast_lite.envs.maze import MAX_ACTION
 from pclast_lite.hierarchy import Hierarchy
 from pclast_lite.low_level import SOLVERS, AcroCost, Cost, PclastCost, latent_objective
-from pclast_lite.models import PclastModel
+from pclast_lite.models import PclastModel, RefinedNetworks
 
 COSTS = ("pclast", "acro")
 """The accepted low-level costs."""
@@ -45,6 +52,7 @@ class Planner:
         levels: int = 1,
         cost: str = "pclast",
         seed: int = 0,
+        refined: RefinedNetworks | None = None,
     ) -> None:
         if cost not in COSTS:
             raise ValueError(f"cost must be one of {COSTS}; got {cost!r}")
@@ -56,8 +64,21 @@ class Planner:
             raise ValueError("the hierarchy's waypoints are PCLaSt states; use cost='pclast'")
         if hierarchy is not None and not 1 <= levels <= len(hierarchy.levels) + 1:
             raise ValueError(f"levels must be in [1, {len(hierarchy.levels) + 1}]; got {levels}")
+        if config.networks == "refined" and refined is None:
+            raise ValueError(
+                "PlannerConfig.networks='refined' needs the refined networks "
+                "(pclast_lite.refine.get_refined); pass refined=..., or use networks='joint'"
+            )
+        if config.finish == "phi_target" and hierarchy is None:
+            raise ValueError(
+                "finish='phi_target' needs a hierarchy: its trigger is the goal's cluster"
+            )
         self.model = model.eval()
         self.config = config
+        if config.networks == "refined" and refined is not None:
+            self.forward_model, self.one_step = refined.forward_model, refined.one_step_inverse
+        else:
+            self.forward_model, self.one_step = model.forward_model, model.inverse
         self.hierarchy = hierarchy
         self.levels = levels
         self.cost = cost
@@ -85,6 +106,9 @@ class Planner:
         """Start an episode towards the goal observation ``(1, 100, 100)``."""
         self._goal_latent = self._encode(goal_image)
         self._goal_mapped = self._mapped(self._goal_latent)
+        self._goal_mapped_tensor = torch.as_tensor(self._goal_mapped[None]).float()
+        if self.hierarchy is not None:
+            self._goal_cluster = int(self.hierarchy.levels[0].assign(self._goal_mapped)[0])
         self._plan = None
 
     def act(self, observation: np.ndarray) -> np.ndarray:
@@ -95,15 +119,21 @@ class Planner:
         latent = self._encode(observation)
         mapped = self._mapped(latent)
         encoded = time.perf_counter()
+        finish = self._finish(latent, mapped)
+        if finish is not None:
+            self.step_parts = {"encode": encoded - begin, "search": 0.0}
+            self.step_parts["solve"] = time.perf_counter() - encoded
+            self._plan = None
+            return finish
         target = self._goal_mapped
         if self.levels > 1 and self.hierarchy is not None:
-            target = self.hierarchy.waypoint(mapped, target, self.levels)
+            target = self.hierarchy.waypoint(mapped, target, self.levels, self.config)
         searched = time.perf_counter()
-        if self.cost == "acro":
+        if self.cost == "acro" or self._in_goal_cluster(mapped, "phi_target"):
             cost: Cost = AcroCost(self._goal_latent)
         else:
             cost = PclastCost(self.model, torch.as_tensor(target, dtype=torch.float32))
-        objective = latent_objective(self.model, latent, cost)
+        objective = latent_objective(self.forward_model, latent, cost)
         plan = self.solve(objective, self.config, self.generator, self._plan)
         solved = time.perf_counter()
         self.step_parts = {
@@ -114,3 +144,23 @@ class Planner:
         # Receding horizon: shift the sequence by one step and repeat the last action.
         self._plan = torch.cat([plan[1:], plan[-1:]])
         return plan[0].double().numpy()
+
+    def _in_goal_cluster(self, mapped: np.ndarray, finish: str) -> bool:
+        """The official code's trigger: the current state is in the goal's finest cluster."""
+        if self.config.finish != finish or self.hierarchy is None:
+            return False
+        finest = self.hierarchy.levels[0]
+        return bool(finest.assign(np.stack([mapped, self._goal_mapped]))[0] == self._goal_cluster)
+
+    @torch.no_grad()
+    def _finish(self, latent: torch.Tensor, mapped: np.ndarray) -> np.ndarray | None:
+        """The inverse-model last step, when ψ rates the goal reachable (P(y = 1) > ½, eq. 3)."""
+        if self.config.finish != "inverse" or self._goal_latent is None:
+            return None
+        here, goal = torch.as_tensor(mapped[None]).float(), self._goal_mapped_tensor
+        if self.model.map.logit(here, goal).item() <= 0.0:
+            return None
+        action, _ = self.one_step(
+            latent[None], self._goal_latent[None], torch.ones(1, dtype=torch.long)
+        )
+        return action[0].double().numpy().clip(-MAX_ACTION, MAX_ACTION)

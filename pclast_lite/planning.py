@@ -3,18 +3,36 @@
 A row is a low-level cost and a number of levels n (paper §4.4: n = 1 is the low-level planner
 alone). :func:`evaluate_rows` builds one trained model's abstraction and scores every row on the
 harness's pairs; :func:`evaluate_grid` does that for every maze and seed of the settings, in
-worker processes.
+worker processes. Each row runs once with a step budget of at least :data:`LONG_BUDGET`, and its
+success is read off the same episodes at three budgets: the harness's ⌈2 · optimal⌉ + 10 (the
+headline numbers), 30 steps and 100 steps. Every failed episode is sorted by
+:func:`~pclast_lite.harness.outcome`, plus ``no path`` when the abstract graph (the nucleus
+filter) leaves no path from the start's cluster to the goal's.
 """
 
 from __future__ import annotations
 
+import dataclasses
+
+import numpy as np
+
 from pclast_lite.config import Settings
-from pclast_lite.data import get_dataset
+from pclast_lite.data import TransitionDataset, get_dataset
 from pclast_lite.device import run_parallel
 from pclast_lite.envs.maze import Maze, get_maze
-from pclast_lite.harness import Episode, evaluate, evaluation_set
-from pclast_lite.hierarchy import build_hierarchy, mapped_walk
+from pclast_lite.harness import (
+    Episode,
+    EvaluationSet,
+    evaluate,
+    evaluation_set,
+    outcome,
+    summarize,
+    truncate,
+)
+from pclast_lite.hierarchy import Hierarchy, build_hierarchy, mapped_walk
+from pclast_lite.models import PclastModel, RefinedNetworks
 from pclast_lite.planner import Planner
+from pclast_lite.refine import get_refined
 from pclast_lite.training import planning_model
 
 PLANNER_ROWS: dict[str, tuple[str, int]] = {
@@ -27,8 +45,74 @@ PLANNER_ROWS: dict[str, tuple[str, int]] = {
 }
 """The planner rows of paper Table 1 and §4.4: name -> (cost, levels n)."""
 
+LONG_BUDGET = 100
+"""Every episode may run this long (or its harness budget, if larger); shorter budgets are
+read off the same episodes."""
+
+FIXED_BUDGET = 30
+"""The official code's fixed episode length, one of the budgets success is reported at."""
+
+OUTCOME_KEYS = ("no path", "near miss", "pinned", "detour")
+"""The failure classes counted in every row's summary (as ``<class>_rate``, % of episodes)."""
+
 RowResults = dict[str, tuple[list[Episode], dict[str, float]]]
-"""Per row name: the episodes and the harness's summary."""
+"""Per row name: the episodes (at the harness budget) and the summary."""
+
+
+def planner_networks(
+    maze: Maze, training_seed: int, settings: Settings, dataset: TransitionDataset
+) -> tuple[PclastModel, RefinedNetworks | None]:
+    """The model of ``training_seed`` and, if ``settings.planner`` plans with them, the
+    networks refitted on its φ (trained and cached on first use)."""
+    if settings.planner.networks == "refined":
+        return get_refined(maze, training_seed, settings, dataset)
+    return planning_model(maze, training_seed, settings, dataset), None
+
+
+def failure_classes(
+    episodes: list[Episode],
+    pairs: EvaluationSet,
+    model: PclastModel,
+    hierarchy: Hierarchy | None,
+) -> list[str]:
+    """The outcome of each episode, with ``no path`` where the finest abstract graph has no
+    path from the start's cluster to the goal's (only asked of failed episodes)."""
+    classes = []
+    finest = hierarchy.levels[0] if hierarchy is not None else None
+    mapped = model.map_latents(model.encode_positions(np.concatenate([pairs.starts, pairs.goals])))
+    n = len(pairs.starts)
+    for i, episode in enumerate(episodes):
+        label = outcome(episode, pairs.goals[i], pairs.maze)
+        if label != "success" and finest is not None:
+            start, goal = finest.assign(mapped[[i, n + i]])
+            if finest.next_hops[start, goal] < 0:
+                label = "no path"
+        classes.append(label)
+    return classes
+
+
+def summarize_row(
+    episodes: list[Episode],
+    pairs: EvaluationSet,
+    model: PclastModel,
+    hierarchy: Hierarchy | None,
+) -> tuple[list[Episode], dict[str, float]]:
+    """Episodes run with a long budget, scored at the harness budget, 30 and 100 steps.
+
+    The summary is the harness's at its own budget plus ``success_rate_30``,
+    ``success_rate_100`` and the ``<failure class>_rate`` of :data:`OUTCOME_KEYS`.
+    """
+    standard = [truncate(e, int(b)) for e, b in zip(episodes, pairs.budgets, strict=True)]
+    summary = summarize(standard, pairs)
+    for budget in (FIXED_BUDGET, LONG_BUDGET):
+        wins = [truncate(e, budget).success for e in episodes]
+        summary[f"success_rate_{budget}"] = 100.0 * float(np.mean(wins))
+    classes = failure_classes(standard, pairs, model, hierarchy)
+    for key in OUTCOME_KEYS:
+        summary[f"{key.replace(' ', '_')}_rate"] = 100.0 * float(
+            np.mean([c == key for c in classes])
+        )
+    return standard, summary
 
 
 def evaluate_rows(
@@ -36,23 +120,29 @@ def evaluate_rows(
 ) -> RowResults:
     """Evaluate the planner ``rows`` (names of :data:`PLANNER_ROWS`) with one trained model.
 
-    The model is :func:`~pclast_lite.training.planning_model` for ``training_seed`` (trained
-    and cached if missing); the hierarchy (``settings.abstraction``) is built over its walk;
-    every row runs on the same :func:`~pclast_lite.harness.evaluation_set` with
+    The model is the planning model of ``training_seed`` (with ``settings.planner``'s networks,
+    trained and cached if missing); the hierarchy (``settings.abstraction``) is built over its
+    walk; every row runs on the same :func:`~pclast_lite.harness.evaluation_set` with
     ``settings.planner`` and is seeded with ``training_seed``.
     """
     unknown = [row for row in rows if row not in PLANNER_ROWS]
     if unknown:
         raise ValueError(f"unknown planner rows {unknown}; accepted: {list(PLANNER_ROWS)}")
     dataset = get_dataset(maze, settings.planning_data)
-    model = planning_model(maze, training_seed, settings, dataset)
+    model, refined = planner_networks(maze, training_seed, settings, dataset)
     hierarchy = build_hierarchy(mapped_walk(model, dataset), settings.abstraction)
     pairs = evaluation_set(maze, settings.eval)
+    long = dataclasses.replace(pairs, budgets=np.maximum(pairs.budgets, LONG_BUDGET))
     results = {}
     for row in rows:
         cost, levels = PLANNER_ROWS[row]
-        planner = Planner(model, settings.planner, hierarchy, levels, cost, seed=training_seed)
-        results[row] = evaluate(planner, pairs)
+        planner = Planner(
+            model, settings.planner, hierarchy, levels, cost, seed=training_seed, refined=refined
+        )
+        episodes, timing = evaluate(planner, long)
+        standard, summary = summarize_row(episodes, pairs, model, hierarchy if levels > 1 else None)
+        summary["seconds"] = timing["seconds"]
+        results[row] = (standard, summary)
     return results
 
 

@@ -15,19 +15,13 @@ Each loss is one function named after its equation: :func:`inverse_loss` (eq. 1)
 :func:`inverse_objective` (eq. 2), :func:`positive_loss` (eq. 3), :func:`negative_loss` (eq. 4),
 :func:`contrastive_loss` (eq. 5), :func:`map_objective` (eq. 6) and :func:`forward_loss` (§3.4).
 
-Checkpoints are one ``.pt`` file holding only tensors and a JSON string (loaded with
-``weights_only=True``, so no pickled code), with a schema version, a SHA-256 of the weights and
-a SHA-256 of the whole record (configs and loss log included).
+Trained models are cached as :mod:`pclast_lite.checkpoint` files: tensors and a JSON record
+(configs and loss log included) with a schema version and checksums.
 """
 
 from __future__ import annotations
 
-import fcntl
-import hashlib
-import json
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,19 +30,20 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
+from pclast_lite.checkpoint import load_or_build, read_checkpoint, write_checkpoint
 from pclast_lite.config import DataConfig, ModelConfig, Settings, TrainConfig, expect_type
 from pclast_lite.data import TransitionDataset, cache_dir, get_dataset
 from pclast_lite.device import DEVICE, with_threads
 from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze
-from pclast_lite.io import atomic_write, json_sha256
-from pclast_lite.models import ForwardModel, PclastMap, PclastModel
+from pclast_lite.io import json_sha256
+from pclast_lite.models import ForwardModel, InverseModel, PclastMap, PclastModel
 from pclast_lite.progress import progress
 from pclast_lite.seeding import seed_everything
 
 SCHEMA_VERSION = 2
 """Version of the checkpoint layout; :func:`load_model` refuses any other."""
 
-_RECORD_KEYS = ("schema_version", "model_config", "log", "seconds", "weights_sha256")
+_RECORD_KEYS = ("model_config", "log", "seconds")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -63,12 +58,20 @@ def action_bins(actions: torch.Tensor, bins: int) -> torch.Tensor:
 
 
 def inverse_loss(
-    model: PclastModel, s_t: torch.Tensor, s_tk: torch.Tensor, k: torch.Tensor, a_t: torch.Tensor
+    inverse: InverseModel,
+    config: ModelConfig,
+    s_t: torch.Tensor,
+    s_tk: torch.Tensor,
+    k: torch.Tensor,
+    a_t: torch.Tensor,
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """Paper eq. (1), L_s = ‖a_t − f_AC(ŝ_t, ŝ_{t+k}; k)‖², weighted 10, plus the Appendix's
-    binned head (cross-entropy over 20 bins per coordinate, weighted 0.01); batch means."""
-    cfg = model.config
-    predicted, logits = model.inverse(s_t, s_tk, k)
+    binned head (cross-entropy over 20 bins per coordinate, weighted 0.01); batch means.
+
+    ``config`` gives the two weights and the number of bins.
+    """
+    cfg = config
+    predicted, logits = inverse(s_t, s_tk, k)
     mse = (predicted - a_t).pow(2).sum(dim=1).mean()
     ce = F.cross_entropy(
         logits.reshape(-1, cfg.action_bins), action_bins(a_t, cfg.action_bins).reshape(-1)
@@ -90,7 +93,8 @@ def inverse_objective(
     s_t = model.encode_batch(dataset.states[t])
     s_tk = model.encode_batch(dataset.states[t + k])
     a_t = torch.as_tensor(dataset.actions[t], dtype=torch.float32, device=DEVICE)
-    loss, log = inverse_loss(model, s_t, s_tk, torch.as_tensor(k, device=DEVICE), a_t)
+    k_t = torch.as_tensor(k, device=DEVICE)
+    loss, log = inverse_loss(model.inverse, model.config, s_t, s_tk, k_t, a_t)
     return loss, s_t, log
 
 
@@ -274,79 +278,22 @@ def train(
 # ---------------------------------------------------------------------------------------------
 
 
-def _weights_sha256(state: dict[str, torch.Tensor]) -> str:
-    digest = hashlib.sha256()
-    for name in sorted(state):
-        tensor = state[name].detach().cpu().contiguous()
-        digest.update(f"{name}{tensor.dtype}{tuple(tensor.shape)}".encode())
-        digest.update(tensor.numpy().tobytes())
-    return digest.hexdigest()
-
-
 def save_model(result: TrainResult, path: str | Path, meta: dict[str, Any]) -> Path:
-    """Write the model's state dict, configs and loss log to ``path`` atomically.
-
-    The record holds the SHA-256 of the weights and a SHA-256 of the whole record, so that an
-    edited loss log or configuration is caught as surely as edited weights.
-    """
-    state = {k: v.detach().cpu() for k, v in result.model.state_dict().items()}
+    """Write the model's state dict, configs and loss log to ``path`` atomically."""
     record = {
         "schema_version": SCHEMA_VERSION,
         "model_config": result.model.config.to_dict(),
         "log": result.log,
         "seconds": result.seconds,
-        "weights_sha256": _weights_sha256(state),
         **meta,
     }
-    record["record_sha256"] = json_sha256(record)
-    payload = {"meta": json.dumps(record), "state_dict": state}
-    return atomic_write(path, lambda handle: torch.save(payload, handle))
-
-
-def _read_checkpoint(path: Path) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
-    try:
-        payload = torch.load(path, map_location=DEVICE, weights_only=True)
-    except Exception as error:  # torch raises many kinds for a damaged file
-        raise ValueError(f"{path} is not a readable pclast_lite checkpoint: {error}") from error
-    if not isinstance(payload, dict) or not {"meta", "state_dict"} <= set(payload):
-        raise ValueError(f"{path} is not a pclast_lite checkpoint: it lacks 'meta' or 'state_dict'")
-    try:
-        record = json.loads(payload["meta"])
-    except (TypeError, json.JSONDecodeError) as error:
-        raise ValueError(f"{path}: the checkpoint's meta record is not JSON ({error})") from error
-    state = payload["state_dict"]
-    if not isinstance(record, dict):
-        raise ValueError(f"{path}: the meta record must be a JSON object")
-    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
-        raise ValueError(f"{path}: the state dict must map names to tensors")
-    return record, state
+    return write_checkpoint(path, record, result.model.state_dict())
 
 
 def load_model(path: str | Path, expect: dict[str, Any] | None = None) -> TrainResult:
     """Read and validate a checkpoint; ``expect`` lists meta entries that must match exactly."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {path}")
-    record, state = _read_checkpoint(path)
-    if record.get("schema_version") != SCHEMA_VERSION:
-        raise ValueError(
-            f"{path} has schema version {record.get('schema_version')!r}; this pclast_lite "
-            f"reads {SCHEMA_VERSION}. Delete it to train again."
-        )
-    missing = [key for key in _RECORD_KEYS if key not in record]
-    if missing:
-        raise ValueError(f"{path}: the checkpoint's meta record lacks {missing}")
-    body = {k: v for k, v in record.items() if k != "record_sha256"}
-    if record.get("record_sha256") != json_sha256(body):
-        raise ValueError(f"{path}: record checksum mismatch; its log or settings were edited")
-    if _weights_sha256(state) != record["weights_sha256"]:
-        raise ValueError(f"{path}: checksum mismatch; the weights are corrupt or were edited")
-    for key, value in (expect or {}).items():
-        if record.get(key) != value:
-            raise ValueError(
-                f"{path} was trained with {key}={record.get(key)!r}, not the requested {value!r}; "
-                "move or delete the file to train again"
-            )
+    record, state = read_checkpoint(path, SCHEMA_VERSION, _RECORD_KEYS, expect or {})
     try:
         model = PclastModel(ModelConfig(**record["model_config"])).to(DEVICE)
         model.load_state_dict(state)
@@ -356,23 +303,6 @@ def load_model(path: str | Path, expect: dict[str, Any] | None = None) -> TrainR
         ) from error
     model.eval()
     return TrainResult(model=model, log=record["log"], seconds=float(record["seconds"]))
-
-
-@contextmanager
-def _exclusive(path: Path) -> Iterator[None]:
-    """Hold an exclusive lock on ``path.lock`` (an advisory ``flock``) for the block.
-
-    Two processes that ask for the same uncached model (two test workers, two sweep workers on
-    a shared cache) then train it once: the second waits and loads what the first saved.
-    """
-    lock = path.with_name(path.name + ".lock")
-    lock.parent.mkdir(parents=True, exist_ok=True)
-    with open(lock, "a") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def get_model(
@@ -421,14 +351,13 @@ def get_model(
         "train_config": train_config.to_dict(),
     }
     path = (root or cache_dir()) / "models" / f"{maze.name}-{json_sha256(expect)[:16]}.pt"
-    if path.exists():
-        return load_model(path, expect)
-    with _exclusive(path):
-        if path.exists():  # another process trained it while this one waited
-            return load_model(path, expect)
+
+    def build() -> TrainResult:
         result = train(dataset, model_config, train_config)
         save_model(result, path, {k: v for k, v in expect.items() if k != "model_config"})
-    return result
+        return result
+
+    return load_or_build(path, lambda: load_model(path, expect), build)
 
 
 def planning_model(

@@ -15,9 +15,11 @@ from pclast_lite.harness import (
     evaluate,
     evaluation_set,
     mean_and_standard_error,
+    outcome,
     run_episode,
     spl,
     summarize,
+    truncate,
 )
 
 
@@ -174,3 +176,29 @@ def test_evaluate_accepts_any_agent_and_refuses_other_objects():
     assert summary["success_rate"] == 100.0
     with pytest.raises(TypeError, match="reset"):
         evaluate(object(), pairs)
+
+
+def _episode(path, success=False):
+    return Episode(np.asarray(path, dtype=float), success, [0.0] * (len(path) - 1))
+
+
+def test_outcomes_of_hand_made_episodes():
+    goal = np.array([0.9, 0.5])
+    assert outcome(_episode([[0.1, 0.5], [0.89, 0.5]], success=True), goal, OPEN) == "success"
+    near = [[0.5, 0.5], [0.85, 0.5], [0.86, 0.5]]  # within 0.1, never within 0.03
+    assert outcome(_episode(near), goal, OPEN) == "near miss"
+    stuck = [[0.5, 0.5]] + [[0.985, 0.1 + 1e-4 * i] for i in range(25)]  # against x = 1
+    assert outcome(_episode(stuck), goal, OPEN) == "pinned"
+    loitering = [[0.1 + 0.01 * (i % 2), 0.5] for i in range(25)]  # not at a wall
+    assert outcome(_episode(loitering), goal, OPEN) == "detour"
+    wandering = [[0.1 + 0.02 * i, 0.1] for i in range(30)]
+    assert outcome(_episode(wandering), goal, OPEN) == "detour"
+
+
+def test_truncation_is_the_run_with_a_shorter_budget():
+    path = [[0.1, 0.5], [0.3, 0.5], [0.5, 0.5], [0.7, 0.5], [0.89, 0.5]]
+    full = Episode(np.array(path), True, [0.1, 0.2, 0.3, 0.4], {"solve": [1.0, 2.0, 3.0, 4.0]})
+    assert truncate(full, 4) is full
+    short = truncate(full, 2)
+    assert not short.success and short.steps == 2 and short.parts == {"solve": [1.0, 2.0]}
+    np.testing.assert_array_equal(short.positions, full.positions[:3])

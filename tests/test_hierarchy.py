@@ -4,7 +4,7 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from pclast_lite.config import AbstractionConfig
+from pclast_lite.config import AbstractionConfig, PlannerConfig
 from pclast_lite.hierarchy import (
     AbstractLevel,
     Hierarchy,
@@ -156,9 +156,9 @@ def test_n_level_only_searches_a_few_hops_per_level():
     visited = []
     original = fine.next_hop
 
-    def spy(source, target):
+    def spy(source, target, table=False):
         visited.append((source, target))
-        return original(source, target)
+        return original(source, target, table)
 
     fine.next_hop = spy
     hierarchy.waypoint(np.array([0.0, 0.0]), np.array([63.0, 0.0]), 3)
@@ -176,7 +176,8 @@ def test_build_level_on_a_walk_along_a_line():
     x = np.clip(np.cumsum(rng.uniform(-0.05, 0.05, 20000)) % 2.0, 0, 2)
     x = np.where(x > 1, 2 - x, x)
     walk = np.stack([x, np.zeros_like(x)], axis=1)
-    level = build_level(walk, 5, seed=0)
+    level, labels = build_level(walk, 5, seed=0)
+    assert labels.shape == (len(walk),)
     order = np.argsort(level.centroids[:, 0])
     rank = {int(node): r for r, node in enumerate(order)}
     for a, b in level.graph.edges:
@@ -221,3 +222,72 @@ def test_path_is_the_weighted_shortest_path_or_none():
     assert level.path(2, 2) == [2]
     level.graph.remove_edge(1, 2)
     assert level.path(0, 3) is None
+
+
+def test_next_hop_tables_give_dijkstras_answers():
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        k = 25
+        graph = nx.gnp_random_graph(k, 0.15, seed=int(rng.integers(1 << 30)), directed=True)
+        for a, b in graph.edges:
+            graph.edges[a, b]["weight"] = float(rng.uniform(0.1, 1.0))
+        level = AbstractLevel(rng.normal(size=(k, 3)), graph)
+        for i in range(k):
+            for j in range(k):
+                assert level.next_hop(i, j, table=True) == level.next_hop(i, j), (i, j)
+
+
+def _walk_hierarchy():
+    """Levels over a walk along a U-shaped corridor, in 'ψ' coordinates that are positions."""
+    down = np.column_stack([np.zeros(200), np.linspace(1, 0, 200)])
+    across = np.column_stack([np.linspace(0, 1, 200), np.zeros(200)])
+    up = np.column_stack([np.ones(200), np.linspace(0, 1, 200)])
+    walk = np.concatenate([down, across, up, up[::-1], across[::-1], down[::-1]])
+    return walk, build_hierarchy(walk, AbstractionConfig(clusters=(24, 6, 3, 2)))
+
+
+def test_corridor_refinement_stays_on_the_finest_shortest_path():
+    walk, hierarchy = _walk_hierarchy()
+    finest = hierarchy.levels[0]
+    corridor = PlannerConfig(refinement="corridor")
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        current, target = walk[rng.integers(len(walk), size=2)]
+        c, c_star = finest.assign(np.stack([current, target]))
+        path = finest.path(int(c), int(c_star))
+        for n in (2, 3, 4, 5):
+            waypoint = hierarchy.waypoint(current, target, n, corridor)
+            if c == c_star:
+                np.testing.assert_array_equal(waypoint, target)
+            else:  # the next node of the finest level's own shortest path, whatever n is
+                np.testing.assert_array_equal(waypoint, finest.centroids[path[1]])
+
+
+def test_paper_refinement_can_send_the_agent_off_the_shortest_path():
+    # A random walk in an open square: a coarse cluster's centroid lies inside it, off the
+    # straight line between two places near its edge.
+    steps = np.random.default_rng(1).uniform(-0.03, 0.03, (30_000, 2))
+    walk = np.abs(np.cumsum(steps, axis=0) % 2.0)
+    walk = np.where(walk > 1, 2 - walk, walk)
+    hierarchy = build_hierarchy(walk, AbstractionConfig(clusters=(36, 4, 3, 2)))
+    finest = hierarchy.levels[0]
+    rng = np.random.default_rng(0)
+    off_path = 0
+    for _ in range(200):
+        current, target = walk[rng.integers(len(walk), size=2)]
+        c, c_star = finest.assign(np.stack([current, target]))
+        if c == c_star:
+            continue
+        path = finest.path(int(c), int(c_star))
+        waypoint = hierarchy.waypoint(current, target, 5, PlannerConfig.paper())
+        off_path += int(finest.assign(waypoint[None])[0] not in path)
+    assert off_path > 0  # the detours the corridor removes
+
+
+def test_state_waypoints_are_states_of_the_walk():
+    walk, hierarchy = _walk_hierarchy()
+    for level in hierarchy.levels:
+        distances = ((level.representatives[:, None] - walk[None]) ** 2).sum(axis=2).min(axis=1)
+        assert np.all(distances == 0)
+        assert np.all(level.assign(level.representatives) == np.arange(level.k))
+    assert [len(p) for p in hierarchy.parents] == [24, 6, 3]

@@ -107,7 +107,7 @@ def test_rollout_chains_the_forward_model(tiny_model):
     model = tiny_model
     start = torch.randn(8)
     actions = torch.rand(3, 4, 2) * 0.4 - 0.2
-    states = rollout(model, start, actions)
+    states = rollout(model.forward_model, start, actions)
     assert states.shape == (3, 4, 8)
     with torch.no_grad():
         manual = start.expand(3, -1)
@@ -131,7 +131,7 @@ def test_costs_compare_with_their_targets(tiny_model):
 def test_adam_through_the_model_leaves_its_weights_alone(tiny_model):
     model = tiny_model
     before = {k: v.clone() for k, v in model.state_dict().items()}
-    objective = latent_objective(model, torch.randn(8), AcroCost(torch.randn(8)))
+    objective = latent_objective(model.forward_model, torch.randn(8), AcroCost(torch.randn(8)))
     adam_plan(objective, PlannerConfig(solver="adam", horizon=3, adam_steps=5), torch.Generator())
     for name, value in model.state_dict().items():
         torch.testing.assert_close(value, before[name])

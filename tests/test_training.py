@@ -191,7 +191,7 @@ def test_inverse_loss_matches_numpy():
     k = torch.randint(1, config.k_max + 1, (11,))
     a_t = torch.rand(11, 2, dtype=torch.float64).float() * 0.4 - 0.2
     a_t[0] = torch.tensor([-0.2, 0.2])  # the two extreme bins
-    loss, log = inverse_loss(model, s_t, s_tk, k, a_t)
+    loss, log = inverse_loss(model.inverse, model.config, s_t, s_tk, k, a_t)
     with torch.no_grad():
         predicted, logits = (t.double().numpy() for t in model.inverse(s_t, s_tk, k))
     a = a_t.double().numpy()
@@ -283,7 +283,7 @@ def test_inverse_loss_does_reach_the_encoder(step_setup):
     model, dataset, batch = step_setup
     model.zero_grad(set_to_none=True)
     s_t, s_tk, _, _, _, a_t, k, _ = _pieces(model, dataset, batch)
-    loss, _ = inverse_loss(model, s_t, s_tk, k, a_t)
+    loss, _ = inverse_loss(model.inverse, model.config, s_t, s_tk, k, a_t)
     loss.backward()
     grads = _encoder_grads(model)
     assert all(g is not None for g in grads)
@@ -304,7 +304,7 @@ def test_training_step_encoder_gradient_is_the_inverse_gradient(step_setup):
 
     model.zero_grad(set_to_none=True)
     s_t, s_tk, _, _, _, a_t, k, _ = _pieces(model, dataset, batch)
-    inv, _ = inverse_loss(model, s_t, s_tk, k, a_t)
+    inv, _ = inverse_loss(model.inverse, model.config, s_t, s_tk, k, a_t)
     inv.backward()
     from_inverse = _encoder_grads(model)
     assert len(from_total) == len(from_inverse) > 0
@@ -327,7 +327,7 @@ def test_training_step_parts_use_the_batch_indices(step_setup):
         model.map.beta.fill_(6.0)
         _, log = training_step(model, dataset, batch)
         s_t, s_tk, s_pos, s_neg, s_next, a_t, k, true = _pieces(model, dataset, batch)
-        _, inv = inverse_loss(model, s_t, s_tk, k, a_t)
+        _, inv = inverse_loss(model.inverse, model.config, s_t, s_tk, k, a_t)
         _, ctr = contrastive_loss(model.map, s_t, s_pos, s_neg)
         _, fwd = forward_loss(model.forward_model, s_t, a_t, s_next)
         probe = (model.probe(s_t) - true).pow(2).sum(dim=1).mean().item()
