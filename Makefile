@@ -2,9 +2,9 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-$(VENV)/.installed: environment.txt pyproject.toml
+$(VENV)/.installed: environment.txt requirements-ray.txt pyproject.toml
 	python3 -m venv $(VENV)
-	$(PY) -m pip install -r environment.txt
+	$(PY) -m pip install -r environment.txt -r requirements-ray.txt
 	touch $@
 
 .PHONY: setup reproduce test lint bench lab
@@ -13,15 +13,17 @@ setup: $(VENV)/.installed
 reproduce: setup  ## run every notebook top to bottom in the full profile, in place
 	$(PY) -m pclast_lite.reproduce
 
-test: setup  ## strict nbval on the notebooks + unit tests, quick profile
-	$(VENV)/bin/pytest --nbval --nbval-current-env notebooks/ tests/
+test: setup  ## strict nbval on the notebooks + unit tests, quick profile, two workers
+	$(VENV)/bin/pytest -n 2 --dist loadgroup --nbval --nbval-current-env notebooks/ tests/
 
 lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-bench: setup
+bench: setup  ## the environment, CQL and thread micro-benchmarks
 	$(PY) -m pclast_lite.bench env
+	$(PY) -m pclast_lite.bench cql
+	$(PY) -m pclast_lite.bench threads
 
 lab: setup
 	$(VENV)/bin/jupyter lab notebooks/

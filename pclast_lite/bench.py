@@ -7,16 +7,21 @@ d3rlpy's default sizes and at the sweep's, the measurement behind the README's l
 ``threads`` times a training step, a planning step and a sweep run's CQL update with one torch
 thread and with one per core, each alone and beside another CPU-bound process: the measurement
 behind the default of :func:`pclast_lite.device.thread_count`.
+
+Each command also writes its rows to ``results/bench/<what>.json`` (with the date, the core
+count and the package versions), which is where the README's measured figures come from.
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
 import os
 import subprocess
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -27,8 +32,10 @@ from pclast_lite.config import CQLConfig, ModelConfig, PlannerConfig, Settings
 from pclast_lite.data import collect
 from pclast_lite.device import one_thread, torch_threads
 from pclast_lite.envs import HALLWAY, PRESETS, PointMazeEnv, render_observations
+from pclast_lite.io import write_json
 from pclast_lite.models import ForwardModel, InverseModel, PclastModel, RefinedNetworks
 from pclast_lite.planner import Planner
+from pclast_lite.report import output_root, versions
 from pclast_lite.training import sample_batch, training_step
 
 
@@ -173,6 +180,19 @@ def bench_threads(repeats: int = 20, cores: int | None = None) -> list[dict[str,
     return rows
 
 
+def save_rows(what: str, rows: list[dict[str, float | str]], seconds: float) -> Path:
+    """Write ``results/bench/<what>.json``: the rows, the date, the cores and the versions."""
+    record = {
+        "name": f"bench_{what}",
+        "date": datetime.date.today().isoformat(),
+        "cpu_count": os.cpu_count(),
+        "seconds": round(seconds, 3),
+        "versions": versions(),
+        "rows": rows,
+    }
+    return write_json(output_root() / "results" / "bench" / f"{what}.json", record)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(description="pclast_lite micro-benchmarks")
@@ -181,26 +201,29 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--updates", type=int, default=100)
     parser.add_argument("--repeats", type=int, default=20, help="units per threads measurement")
     args = parser.parse_args(argv)
+    start = time.perf_counter()
     if args.what == "threads":
         rows = bench_threads(args.repeats)
         keys = [k for k in rows[0] if k != "workload"]
         print(f"{'ms per unit':14}" + "".join(f"{k.removesuffix('_ms'):>20}" for k in keys))
         for row in rows:
             print(f"{row['workload']:14}" + "".join(f"{row[k]:20.1f}" for k in keys))
-        return 0
-    if args.what == "cql":
-        for row in bench_cql(args.updates):
+    elif args.what == "cql":
+        rows = bench_cql(args.updates)
+        for row in rows:
             print(f"{row['setting']:55} {row['ms_per_update']:6.1f} ms per update")
-        return 0
-    print(
-        f"{'maze':8} {'maze steps/s':>13} {'500K dataset s':>15} "
-        f"{'env.step/s':>11} {'renders/s':>10}"
-    )
-    for row in bench_env(args.transitions):
+    else:
+        rows = bench_env(args.transitions)
         print(
-            f"{row['maze']:8} {row['maze_steps_per_s']:13,.0f} {row['dataset_s']:15.2f} "
-            f"{row['env_steps_per_s']:11,.0f} {row['renders_per_s']:10,.0f}"
+            f"{'maze':8} {'maze steps/s':>13} {'500K dataset s':>15} "
+            f"{'env.step/s':>11} {'renders/s':>10}"
         )
+        for row in rows:
+            print(
+                f"{row['maze']:8} {row['maze_steps_per_s']:13,.0f} {row['dataset_s']:15.2f} "
+                f"{row['env_steps_per_s']:11,.0f} {row['renders_per_s']:10,.0f}"
+            )
+    print(f"written to {save_rows(args.what, rows, time.perf_counter() - start)}")
     return 0
 
 

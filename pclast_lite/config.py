@@ -26,6 +26,7 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
         "planning_data": {"num_transitions": 500_000},
         "planning_train": {"steps": 5000},
         "refine": {"forward_steps": 20_000, "inverse_steps": 5000},
+        "forward_study": {"lengths": (5000, 20_000, 50_000), "design_steps": 20_000},
     },
     "quick": {
         "data": {"num_transitions": 100_000},
@@ -39,7 +40,8 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
         # (README, "Deviations"), so quick trims mazes, seeds and pairs instead.
         "planning_data": {"num_transitions": 500_000},
         "planning_train": {"steps": 5000},
-        "refine": {"forward_steps": 2000, "inverse_steps": 2000},
+        "refine": {"forward_steps": 3000, "inverse_steps": 3000},
+        "forward_study": {"lengths": (500, 1000, 3000), "design_steps": 500},
     },
 }
 """The profiles: for each, the fields each stage's configuration sets away from its defaults."""
@@ -312,7 +314,7 @@ class RefineConfig(_Config):
     """δ and a one-step inverse model refitted on the trained, frozen φ (beyond the paper)."""
 
     forward_steps: int
-    """Adam steps of δ with §3.4's squared error (notebook 04 measures 5K, 20K and 50K)."""
+    """Adam steps of δ (notebook 04 measures 5K, 20K and 50K)."""
 
     inverse_steps: int
     """Adam steps of the one-step inverse model (eq. 1 with k = 1)."""
@@ -326,6 +328,17 @@ class RefineConfig(_Config):
     forward_hidden: int = 512
     """Width of δ's hidden layers (the paper's δ)."""
 
+    forward_loss: str = "mse"
+    """``mse``: §3.4's squared error; ``nll``: the Gaussian likelihood of the joint training."""
+
+    forward_residual: bool = True
+    """Predict φ(x_{t+1}) as φ(x_t) + Δ (the joint δ's form) or directly."""
+
+    forward_horizon: int = 1
+    """Steps of δ's own rollout the loss covers: 1 is one-step prediction; H > 1 feeds δ its
+    predictions along H consecutive walk actions and sums the errors, so that it learns what
+    planning asks of it (a multi-step rollout loss)."""
+
     seed: int = 0
     """Seed of initialisation and batch sampling."""
 
@@ -335,9 +348,37 @@ class RefineConfig(_Config):
     def __post_init__(self) -> None:
         for name in ("forward_steps", "inverse_steps", "batch_size", "forward_hidden"):
             _positive_int(name, getattr(self, name))
+        _positive_int("forward_horizon", self.forward_horizon)
+        if self.forward_loss not in ("mse", "nll"):
+            raise ValueError(f"forward_loss must be 'mse' or 'nll'; got {self.forward_loss!r}")
+        if not isinstance(self.forward_residual, bool):
+            raise ValueError(
+                f"forward_residual must be True or False; got {self.forward_residual!r}"
+            )
         _positive_int("log_every", self.log_every)
         _non_negative_int("seed", self.seed)
         _positive_float("lr", self.lr)
+
+
+@dataclass(frozen=True)
+class ForwardStudyConfig(_Config):
+    """Notebook 04's study of the refitted δ: training lengths and the designs' length."""
+
+    lengths: tuple[int, ...]
+    """Refitting steps of the length ladder (the full profile: 5K, 20K, 50K)."""
+
+    design_steps: int
+    """Refitting steps of each design variant (likelihood, direct mean, rollout loss)."""
+
+    def __post_init__(self) -> None:
+        accepted = "a non-empty tuple of strictly increasing positive ints"
+        if not isinstance(self.lengths, tuple) or not self.lengths:
+            raise ValueError(f"lengths must be {accepted}; got {self.lengths!r}")
+        for length in self.lengths:
+            _positive_int("lengths entry", length)
+        if list(self.lengths) != sorted(set(self.lengths)):
+            raise ValueError(f"lengths must be {accepted}; got {self.lengths!r}")
+        _positive_int("design_steps", self.design_steps)
 
 
 @dataclass(frozen=True)
@@ -547,7 +588,8 @@ class RIGConfig(_Config):
 
     vae_beta: float = 0.1
     """Weight of the VAE's KL term. Not 1: for a one-hot image the ELBO is −log(free pixels)
-    with or without a code, and at 1 the VAE collapsed here (KL 0.06 nats, no position)."""
+    with or without a code, so at 1 nothing rewards a code that identifies the pixel and the
+    VAE can collapse to the marginal, keeping no position."""
 
     curve_points: int = 10
     """Evaluations along training that make the learning curve."""
@@ -603,6 +645,9 @@ class Settings:
     refine: RefineConfig
     """δ and the one-step inverse model refitted on the planning models' frozen φ."""
 
+    forward_study: ForwardStudyConfig
+    """Notebook 04's study of refitted forward models."""
+
     abstraction: AbstractionConfig
     """The abstraction levels of the n-level planner."""
 
@@ -637,6 +682,7 @@ class Settings:
             planning_data=DataConfig(**sizes["planning_data"]),
             planning_train=TrainConfig(**sizes["planning_train"]),
             refine=RefineConfig(**sizes["refine"]),
+            forward_study=ForwardStudyConfig(**sizes["forward_study"]),
             abstraction=AbstractionConfig(**sizes.get("abstraction", {})),
             planner=PlannerConfig(**sizes.get("planner", {})),
             eval=EvalConfig(**sizes["eval"]),

@@ -194,17 +194,19 @@ class ForwardModel(nn.Module):
     """Latent forward model δ(ŝ_t, a_t): a 4-layer MLP, hidden 512, Gaussian output (§3.4).
 
     The mean is predicted as ŝ_t + Δ, because a step moves the state a little and a residual
-    keeps long rollouts stable; the log standard deviation is clamped to ``[-6, 2]``.
+    keeps long rollouts stable (``residual=False`` predicts the mean directly, a design
+    notebook 04 compares); the log standard deviation is clamped to ``[-6, 2]``.
     """
 
-    def __init__(self, latent_dim: int = 256, hidden_dim: int = 512) -> None:
+    def __init__(self, latent_dim: int = 256, hidden_dim: int = 512, residual: bool = True) -> None:
         super().__init__()
+        self.residual = residual
         self.net = _mlp([latent_dim + 2, hidden_dim, hidden_dim, hidden_dim, 2 * latent_dim])
 
     def forward(self, s: torch.Tensor, a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean and log standard deviation of ŝ_{t+1}, each ``(B, latent)``."""
-        delta, log_std = self.net(torch.cat([s, a], dim=1)).chunk(2, dim=1)
-        return s + delta, log_std.clamp(-6.0, 2.0)
+        out, log_std = self.net(torch.cat([s, a], dim=1)).chunk(2, dim=1)
+        return (s + out if self.residual else out), log_std.clamp(-6.0, 2.0)
 
 
 class Probe(nn.Module):
@@ -299,6 +301,7 @@ class RefinedNetworks:
 
     :mod:`pclast_lite.refine` trains them; a :class:`~pclast_lite.planner.Planner` with
     ``PlannerConfig.networks = "refined"`` plans with them instead of the joint δ and f_AC.
+    ``seconds`` is the time the two fits took, as their checkpoints record it.
     """
 
     forward_model: ForwardModel

@@ -28,7 +28,20 @@ Table = dict[tuple[str, str], Cell]
 """``(row, maze) -> cell``."""
 
 PLANNER_ROWS = ("low-level + PCLaSt", "2-level + PCLaSt", "5-level + PCLaSt")
-"""The planner rows Table 1 shows (the paper's two, and our 2-level planner between them)."""
+"""The planner rows Table 1 shows (the paper's two, and our 2-level planner between them),
+with this project's default planner."""
+
+PAPER_SETTINGS = " (paper's settings)"
+"""Appended to a planner row's name for the same row with ``PlannerConfig.paper()``."""
+
+ALL_PLANNER_ROWS = (*(row + PAPER_SETTINGS for row in PLANNER_ROWS), *PLANNER_ROWS)
+"""Table 1's planner rows: the paper's settings first, then the default planner."""
+
+
+def base_row(row: str) -> str:
+    """The paper's name of a row (without :data:`PAPER_SETTINGS`)."""
+    return row.removesuffix(PAPER_SETTINGS)
+
 
 MIN_STANDARD_ERROR = 1.0
 """Smallest standard error (points) a comparison counts: see the module docstring."""
@@ -43,11 +56,13 @@ def sweep_cells(records: Iterable[dict[str, Any]]) -> Table:
     return {key: mean_and_standard_error(values) for key, values in per_cell.items()}
 
 
-def planner_cells(settings: Settings, rows: Iterable[str] = PLANNER_ROWS) -> Table | None:
-    """The planner ``rows`` from ``results/05_planning.json`` of ``settings``' profile.
+def planner_cells(settings: Settings) -> Table | None:
+    """Table 1's planner rows from ``results/05_planning.json`` of ``settings``' profile.
 
-    ``None`` when notebook 05 has not run in that profile, or ran on other evaluation pairs
-    (its recorded ``eval`` configuration differs from ``settings.eval``).
+    Each of :data:`PLANNER_ROWS` twice: with the default planner (``metrics.table``) and, named
+    with :data:`PAPER_SETTINGS`, with the paper's (``metrics.paper_table``). ``None`` when
+    notebook 05 has not run in that profile, ran on other evaluation pairs (its recorded
+    ``eval`` configuration differs from ``settings.eval``) or predates the paper's-settings rows.
     """
     path = results_dir(settings) / "05_planning.json"
     if not path.is_file():
@@ -55,12 +70,15 @@ def planner_cells(settings: Settings, rows: Iterable[str] = PLANNER_ROWS) -> Tab
     record = json.loads(path.read_text(encoding="utf-8"))
     if record["config"]["eval"] != json.loads(json.dumps(settings.eval.to_dict())):
         return None
-    cells = record["metrics"]["table"]
-    return {
-        (row, name): tuple(cells[f"{row} | {name}"]["success_rate"])
-        for row in rows
-        for name in settings.eval.mazes
-    }
+    if "paper_table" not in record["metrics"]:
+        return None
+    cells = {}
+    for key, suffix in (("paper_table", PAPER_SETTINGS), ("table", "")):
+        for row in PLANNER_ROWS:
+            for name in settings.eval.mazes:
+                success = record["metrics"][key][f"{row} | {name}"]["success_rate"]
+                cells[row + suffix, name] = tuple(success)
+    return cells
 
 
 def z_gap(a: Cell, b: Cell) -> float:
@@ -89,7 +107,7 @@ def paper_gaps(table: Table, rows: Iterable[str], mazes: Iterable[str]) -> dict[
     gaps = {}
     for row in rows:
         for maze in mazes:
-            reported = paper.cell(paper.TABLE1, row, maze)
+            reported = paper.cell(paper.TABLE1, base_row(row), maze)
             if reported is not None and (row, maze) in table:
                 gaps[f"{row} | {maze}"] = z_gap(table[row, maze], reported)
     return gaps
@@ -135,9 +153,12 @@ def _claims(mazes: tuple[str, ...]) -> dict[str, Callable[[Table], bool]]:
             for m in mazes
         )
 
-    def planner_beats_model_free(t: Table) -> bool:
-        best = {m: max(t[row, m][0] for row in TABLE1_ROWS) for m in mazes}
-        return all(t["5-level + PCLaSt", m][0] > best[m] for m in mazes)
+    def planner_beats_model_free(t: Table, row: str = "5-level + PCLaSt") -> bool:
+        best = {m: max(t[r, m][0] for r in TABLE1_ROWS) for m in mazes}
+        return all(t[row, m][0] > best[m] for m in mazes)
+
+    def paper_planner_beats_model_free(t: Table) -> bool:
+        return planner_beats_model_free(t, "5-level + PCLaSt" + PAPER_SETTINGS)
 
     return {
         "PPO and CQL on images stay at or below 15 % on every maze": images_fail,
@@ -154,7 +175,12 @@ def _claims(mazes: tuple[str, ...]) -> dict[str, Callable[[Table], bool]]:
         "RIG: ACRO matches or beats PCLaSt, every maze (the paper's RIG rows)": (
             rig_acro_matches_pclast
         ),
-        "the 5-level planner beats every model-free row, every maze": planner_beats_model_free,
+        "the 5-level planner with the paper's settings beats every model-free row, every maze": (
+            paper_planner_beats_model_free
+        ),
+        "the 5-level planner (our default) beats every model-free row, every maze": (
+            planner_beats_model_free
+        ),
     }
 
 

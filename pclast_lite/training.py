@@ -157,6 +157,14 @@ def map_objective(
 # ---------------------------------------------------------------------------------------------
 
 
+def gaussian_nll(target: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
+    """Per-coordinate negative log-likelihood of ``target`` under N(mean, exp(log_std)²).
+
+    The constant ½ log 2π is dropped.
+    """
+    return 0.5 * ((target - mean) / log_std.exp()).pow(2) + log_std
+
+
 def forward_loss(
     delta: ForwardModel, s_t: torch.Tensor, a_t: torch.Tensor, s_next: torch.Tensor
 ) -> tuple[torch.Tensor, dict[str, float]]:
@@ -166,7 +174,7 @@ def forward_loss(
     likelihood is this (with unit variance it reduces to §3.4's loss). Constants are dropped.
     """
     mean, log_std = delta(s_t, a_t)
-    nll = (0.5 * ((s_next - mean) / log_std.exp()).pow(2) + log_std).sum(dim=1).mean()
+    nll = gaussian_nll(s_next, mean, log_std).sum(dim=1).mean()
     return nll, {
         "forward_nll": nll.item(),
         "forward_mse": (s_next - mean).pow(2).sum(dim=1).mean().item(),

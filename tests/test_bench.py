@@ -1,3 +1,5 @@
+import json
+import os
 import time
 
 import psutil
@@ -24,7 +26,9 @@ def test_bench_env_times_the_collection_it_reports(monkeypatch):
         assert row["env_steps_per_s"] > 1000 and row["renders_per_s"] > 10_000, row
 
 
-def test_bench_cql_reports_milliseconds_per_update(monkeypatch, capsys):
+def test_bench_cql_reports_milliseconds_per_update(monkeypatch, capsys, tmp_path):
+    monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
+
     def update(self, batch):
         time.sleep(0.01)
         return {}
@@ -38,6 +42,10 @@ def test_bench_cql_reports_milliseconds_per_update(monkeypatch, capsys):
     assert torch.get_num_threads() == threads
     assert main(["cql", "--updates", "1"]) == 0
     assert capsys.readouterr().out.count("ms per update") == 4
+    record = json.loads((tmp_path / "results" / "bench" / "cql.json").read_text())
+    assert record["name"] == "bench_cql" and record["cpu_count"] == os.cpu_count()
+    assert [r["setting"] for r in record["rows"]] == [r["setting"] for r in rows]
+    assert all(10.0 <= r["ms_per_update"] < 60.0 for r in record["rows"])
 
 
 def test_bench_threads_runs_each_workload_alone_and_beside_a_busy_process(monkeypatch):

@@ -10,6 +10,7 @@ import os
 import shutil
 import socket
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -41,10 +42,13 @@ def _free_port() -> int:
         return probe.getsockname()[1]
 
 
+# The `ray` command of this interpreter's environment, whatever PATH says.
+RAY_CLI = str(Path(sys.executable).with_name("ray"))
+
+
 def _ray(*args: str, env: dict[str, str]) -> None:
-    ray_cli = shutil.which("ray")
-    assert ray_cli, "the `ray` command is missing: pip install -r requirements-ray.txt"
-    subprocess.run([ray_cli, *args], env=env, check=True, capture_output=True, timeout=180)
+    assert Path(RAY_CLI).is_file(), f"{RAY_CLI} is missing: pip install -r requirements-ray.txt"
+    subprocess.run([RAY_CLI, *args], env=env, check=True, capture_output=True, timeout=180)
 
 
 @pytest.fixture
@@ -71,7 +75,7 @@ def cluster(tmp_cache):
     finally:
         ray.shutdown()
         subprocess.run(
-            [shutil.which("ray") or "ray", "stop", "--force"],
+            [RAY_CLI, "stop", "--force"],
             env=env,
             check=False,
             capture_output=True,

@@ -1,22 +1,127 @@
-"""The README's "Using pclast_lite" example must run as written."""
+"""The README's examples run as written, and its tables quote the committed results files."""
 
+import json
 import re
 from pathlib import Path
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+import numpy as np
+import pytest
+
+from pclast_lite import paper
+from pclast_lite.tables import PAPER_SETTINGS
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+MAZES = ("hallway", "rooms", "spiral")
+
+
+def _section(title: str) -> str:
+    """The README from heading ``title`` to the next heading of its level or a higher one."""
+    level = len(title.split(" ")[0])
+    lines = README.splitlines()
+    first = lines.index(title)
+    in_code, last = False, len(lines)
+    for number in range(first + 1, len(lines)):
+        line = lines[number]
+        if line.startswith("```"):
+            in_code = not in_code
+        heading = re.match(r"(#+) ", line)
+        if not in_code and heading and len(heading.group(1)) <= level:
+            last = number
+            break
+    return "\n".join(lines[first:last])
+
+
+def _python_blocks(title: str) -> list[str]:
+    blocks = re.findall(r"```python\n(.*?)```", _section(title), flags=re.DOTALL)
+    assert blocks, f"the README has no python example under {title!r}"
+    return blocks
+
+
+def _row(section: str, name: str) -> list[str]:
+    for line in section.splitlines():
+        cells = [cell.strip() for cell in line.strip().strip("|").split("|")]
+        if line.startswith("|") and cells[0] == name:
+            return cells[1:]
+    raise AssertionError(f"the README's table has no row {name!r}")
+
+
+def _cell(mean_and_error: list[float]) -> str:
+    mean, error = mean_and_error
+    return f"{mean:.1f} ± {error:.1f}"
+
+
+def _results(name: str) -> dict:
+    record = json.loads((ROOT / "results" / f"{name}.json").read_text(encoding="utf-8"))
+    assert record["profile"] == "full", f"results/{name}.json is not a full-profile record"
+    return record
 
 
 def test_readme_usage_example_runs():
     # The default cache on purpose: the models the notebooks trained in this run are reused.
-    text = README.read_text()
-    section = text[text.index("## Using pclast_lite") :]
-    blocks = re.findall(r"```python\n(.*?)```", section, flags=re.DOTALL)
-    assert blocks, "the README has no python example under 'Using pclast_lite'"
     namespace: dict = {}
-    exec(compile(blocks[0], str(README), "exec"), namespace)
+    exec(compile(_python_blocks("## Using pclast_lite")[0], str(README), "exec"), namespace)
     assert 0.99 <= namespace["ds"].coverage() <= 1.0
     assert namespace["images"].shape == (512, 1, 100, 100)
     assert namespace["psi"].shape == (1000, namespace["model"].config.map_dim)
     assert namespace["phi_img"].shape == (512, namespace["model"].config.latent_dim)
-    assert namespace["record"]["status"] == "ok", namespace["record"]["error"]
-    assert 0.0 <= namespace["record"]["metrics"]["success_rate"] <= 100.0
+    assert namespace["longer"].train.steps == 2000 != namespace["settings"].train.steps
+    episodes, summary = namespace["episodes"], namespace["summary"]
+    assert len(episodes) == 10
+    assert summary["success_rate"] == pytest.approx(100 * np.mean([e.success for e in episodes]))
+    # the same planner settings and seed give the same episodes, step for step
+    pl, ours = namespace["pl"], namespace["ours"]
+    again = pl.Planner(
+        ours.model, ours.config, ours.hierarchy, levels=5, refined=namespace["refined"]
+    )
+    for first, second in zip(episodes, pl.evaluate(again, namespace["pairs"])[0], strict=True):
+        np.testing.assert_array_equal(first.positions, second.positions)
+    record = namespace["record"]
+    assert record["status"] == "ok", record["error"]
+    assert 0.0 <= record["metrics"]["success_rate"] <= 100.0
+
+
+def test_readme_own_maze_example_runs(tmp_cache):
+    namespace: dict = {}
+    exec(compile(_python_blocks("### Your own maze")[0], str(README), "exec"), namespace)
+    episodes, summary = namespace["episodes"], namespace["summary"]
+    maze = namespace["maze"]
+    assert len(episodes) == 3 and all(maze.is_free(e.positions).all() for e in episodes)
+    assert summary["success_rate"] == pytest.approx(100 * np.mean([e.success for e in episodes]))
+    assert sorted(p.name for p in tmp_cache.iterdir()) == ["datasets", "models", "refined"]
+
+
+def test_readme_planner_table_quotes_notebook_05():
+    metrics = _results("05_planning")["metrics"]
+    section = _section("### Planning (notebook 05)")
+    rows = sorted({key.split(" | ")[0] for key in metrics["table"]})
+    assert len(rows) == 6
+    for key, suffix in (("paper_table", PAPER_SETTINGS), ("table", "")):
+        for row in rows:
+            cells = _row(section, row + suffix)
+            values = [metrics[key][f"{row} | {maze}"] for maze in MAZES]
+            assert cells[:3] == [_cell(v["success_rate"]) for v in values], row + suffix
+            assert cells[3] == " / ".join(f"{v['spl'][0]:.2f}" for v in values), row + suffix
+
+
+def test_readme_table1_quotes_notebook_06_and_the_paper():
+    table = _results("06_baselines")["metrics"]["table"]
+    section = _section("### Table 1 (notebook 06)")
+    rows = {key.split(" | ")[0] for key in table}
+    assert len(rows) == 12 + 6
+    for row in rows:
+        cells = _row(section, row)
+        for maze, cell in zip(MAZES, cells, strict=True):
+            ours, theirs = cell.split(" / ")
+            assert ours == _cell(table[f"{row} | {maze}"]), (row, maze)
+            quoted = paper.TABLE1.get(row.removesuffix(PAPER_SETTINGS), {}).get(maze)
+            assert theirs == ("-" if quoted is None else _cell(quoted)), (row, maze)
+
+
+def test_readme_benchmarks_quote_their_records():
+    section = _section("### Threads")
+    record = json.loads((ROOT / "results" / "bench" / "threads.json").read_text())
+    for row in record["rows"]:
+        cells = _row(section, row["workload"])
+        keys = [k for k in row if k != "workload"]
+        assert cells == [f"{row[k]:.0f}" for k in keys], row["workload"]

@@ -45,8 +45,8 @@ def test_comparisons_of_rows():
 
 
 def _full_table(value):
-    rows = [*TABLE1_ROWS, *tables.PLANNER_ROWS]
-    return {(row, m): value(row, m) for row in rows for m in paper.MAZES}
+    rows = [*TABLE1_ROWS, *tables.ALL_PLANNER_ROWS]
+    return {(row, m): value(tables.base_row(row), m) for row in rows for m in paper.MAZES}
 
 
 def test_the_papers_own_table_satisfies_its_claims_that_it_states():
@@ -54,7 +54,9 @@ def test_the_papers_own_table_satisfies_its_claims_that_it_states():
     claims = tables.check_claims(reported)
     assert list(claims) == list(tables.CLAIMS)
     assert claims["PPO: PCLaSt beats ACRO, every maze and reward"]
-    assert claims["the 5-level planner beats every model-free row, every maze"]
+    assert claims["the 5-level planner (our default) beats every model-free row, every maze"]
+    paper_settings = "the 5-level planner with the paper's settings beats every model-free row"
+    assert claims[paper_settings + ", every maze"]
     assert claims["CQL: PCLaSt beats ACRO on Hallway"]
     # The paper's own RIG rows: PCLaSt is behind or level.
     assert claims["RIG: ACRO matches or beats PCLaSt, every maze (the paper's RIG rows)"]
@@ -65,13 +67,17 @@ def test_claims_fail_on_a_table_that_contradicts_them():
     assert not flat["PPO: PCLaSt beats ACRO, every maze and reward"]
     assert not flat["PPO and CQL on images stay at or below 15 % on every maze"]
     assert flat["CQL: PCLaSt and ACRO within 2 combined s.e. of each other on Rooms and Spiral"]
+    assert not flat["the 5-level planner (our default) beats every model-free row, every maze"]
+    paper_settings = "the 5-level planner with the paper's settings beats every model-free row"
+    assert not flat[paper_settings + ", every maze"]
 
 
 def test_paper_gaps_cover_the_cells_the_paper_reports():
     ours = _full_table(lambda row, m: (50.0, 1.0))
-    gaps = tables.paper_gaps(ours, [*TABLE1_ROWS, *tables.PLANNER_ROWS], paper.MAZES)
+    gaps = tables.paper_gaps(ours, [*TABLE1_ROWS, *tables.ALL_PLANNER_ROWS], paper.MAZES)
     assert "2-level + PCLaSt | hallway" not in gaps  # not in the paper's table
-    assert len(gaps) == (len(TABLE1_ROWS) + 2) * 3
+    assert len(gaps) == (len(TABLE1_ROWS) + 4) * 3
+    assert "5-level + PCLaSt (paper's settings) | rooms" in gaps
     assert gaps["PPO (dense) | hallway"] == pytest.approx((50.0 - 6.7) / math.hypot(1.0, 1.0))
 
 
@@ -89,11 +95,21 @@ def test_planner_cells_need_results_of_the_same_pairs(tmp_output):
     assert tables.planner_cells(settings) is None
     folder = tmp_output / "results" / "quick"
     folder.mkdir(parents=True)
-    table = {f"{row} | hallway": {"success_rate": [60.0, 2.0]} for row in tables.PLANNER_ROWS}
-    record = {"config": {"eval": settings.eval.to_dict()}, "metrics": {"table": table}}
+    ours = {f"{row} | hallway": {"success_rate": [90.0, 2.0]} for row in tables.PLANNER_ROWS}
+    theirs = {f"{row} | hallway": {"success_rate": [60.0, 1.0]} for row in tables.PLANNER_ROWS}
+    metrics = {"table": ours, "paper_table": theirs}
+    record = {"config": {"eval": settings.eval.to_dict()}, "metrics": metrics}
     (folder / "05_planning.json").write_text(json.dumps(record))
     cells = tables.planner_cells(settings)
-    assert cells == {(row, "hallway"): (60.0, 2.0) for row in tables.PLANNER_ROWS}
+    expected = {(row, "hallway"): (90.0, 2.0) for row in tables.PLANNER_ROWS}
+    expected |= {
+        (row + tables.PAPER_SETTINGS, "hallway"): (60.0, 1.0) for row in tables.PLANNER_ROWS
+    }
+    assert cells == expected
     record["config"]["eval"]["pairs"] = 7
+    (folder / "05_planning.json").write_text(json.dumps(record))
+    assert tables.planner_cells(settings) is None
+    # a record from before the paper's-settings rows existed
+    record = {"config": {"eval": settings.eval.to_dict()}, "metrics": {"table": ours}}
     (folder / "05_planning.json").write_text(json.dumps(record))
     assert tables.planner_cells(settings) is None

@@ -442,6 +442,26 @@ def test_train_is_deterministic(walk2000, trained):
     assert _without_time(again.log) == _without_time(trained.log)
 
 
+def test_training_does_not_depend_on_the_thread_count(walk2000, monkeypatch):
+    # The full profile's network sizes and batch, where two threads do split the work.
+    config, steps = ModelConfig(), TrainConfig(steps=3, batch_size=512, log_every=3)
+    seen = []
+    real_step = training.training_step
+
+    def counting_step(*args, **kwargs):
+        seen.append(torch.get_num_threads())
+        return real_step(*args, **kwargs)
+
+    monkeypatch.setattr(training, "training_step", counting_step)
+    results = {}
+    for threads in ("1", "2"):
+        monkeypatch.setenv("PCLAST_THREADS", threads)
+        results[threads] = train(walk2000, config, steps)
+    assert seen == [1] * 3 + [2] * 3
+    _assert_same_state(results["1"].model, results["2"].model)
+    assert _without_time(results["1"].log) == _without_time(results["2"].log)
+
+
 def test_train_other_seed_differs(walk2000, trained):
     other = train(walk2000, SMALL, TrainConfig(steps=20, batch_size=64, log_every=5, seed=1))
     sa, sb = trained.model.state_dict(), other.model.state_dict()

@@ -13,9 +13,8 @@ the SAC-based variant of the CQL paper, written compactly so that it runs on a C
   authors' ``ConservativeSAC`` does. With it, our critics learned that *not* reaching the goal
   pays: a near-uniform policy earns about ``α · 1.3`` per step, which over the ``1/(1 − γ)``
   = 100-step horizon is worth far more than the goal's reward of 1, after which the episode
-  ends. Measured on CQL + PCLaSt, Hallway, seed 0, 20K updates: with the bonus the critics
-  valued the walk's transitions at 10-13 and those that reach the goal at about 2; the policy
-  solved 1 % of the 100 pairs; without it, 29 %;
+  ends, so the critics come to value wandering above arriving (the README's Deviations table
+  gives the measured values; notebook 06's "try this" re-runs the comparison);
 * **the conservative term** per critic: ``w · (log Σ_a exp Q(x, g, a) − Q(x, g, a_data))``, the
   log-sum-exp estimated by importance sampling from uniform actions and from π at ``x`` and
   ``x'`` (``conservative_samples`` each);

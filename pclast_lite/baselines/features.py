@@ -122,12 +122,11 @@ class PixelAdam(torch.optim.Adam):
     """Adam, with lazy row updates for :class:`PixelLinear` weights (torch's ``SparseAdam`` rule).
 
     A minibatch of 256 pairs touches at most 512 of a pixel layer's 10,000 rows, yet dense Adam
-    rewrites all 2.56M weights and both moment buffers at every step. Measured here, image PPO
-    with dense Adam slowed from 1380 to 660 steps per second within 100K steps, with the Adam
-    step at 70 % of the update; with this optimizer it holds about 1450. For a tagged weight it
-    updates the moments and the weights of the rows with a non-zero gradient only, with Adam's
-    formula and bias correction; a row no minibatch touches keeps its value instead of drifting
-    on old momentum. Every other parameter gets ordinary fused Adam. The gradients stay dense, so
+    rewrites all 2.56M weights and both moment buffers at every step, which came to dominate
+    image PPO's update and slowed it as training went on. For a tagged weight it updates the
+    moments and the weights of the rows with a non-zero gradient only, with Adam's formula and
+    bias correction; a row no minibatch touches keeps its value instead of drifting on old
+    momentum. Every other parameter gets ordinary fused Adam. The gradients stay dense, so
     gradient clipping works unchanged.
     """
 

@@ -151,8 +151,8 @@ class Maze:
         for x1, y1, x2, y2 in self.walls + _BOUNDARY:
             space.add(pymunk.Segment(space.static_body, (x1, y1), (x2, y2), self.radius))
             # Chipmunk's segment query misses a rounded end when the ray starts beside the end
-            # inside the wall's slab (measured: 19 wall entries in 500K random steps); a circle at
-            # each end catches exactly those hits.
+            # inside the wall's slab, so a long random walk would enter walls there; a circle at
+            # each end catches exactly those hits (tests/test_maze.py checks random walks).
             for end in ((x1, y1), (x2, y2)):
                 space.add(pymunk.Circle(space.static_body, self.radius, offset=end))
         object.__setattr__(self, "_space", space)
