@@ -14,7 +14,7 @@ reproduce: setup  ## run every notebook top to bottom in the full profile, in pl
 	$(PY) -m pclast_lite.reproduce
 
 test: setup  ## strict nbval on the notebooks + unit tests, quick profile, two workers
-	$(VENV)/bin/pytest -n 2 --dist loadgroup --nbval --nbval-current-env notebooks/ tests/
+	$(VENV)/bin/pytest -n 2 --dist loadscope --nbval --nbval-current-env notebooks/ tests/
 
 lint: setup
 	$(VENV)/bin/ruff check .

@@ -4,28 +4,19 @@ The environment is set at import, before nbval starts any notebook kernel, so ke
 it: the quick profile and no progress bars. (No MPLBACKEND here: kernels must keep the inline
 backend so that figures appear as the same outputs the committed notebooks hold.)
 
-With pytest-xdist (the README's test command runs ``-n 2 --dist loadgroup``) every notebook is
-one group, so that its cells run in order in one kernel on one worker. Before the workers
+With pytest-xdist (the README's test command runs ``-n 2 --dist loadscope``) each notebook is
+one scope, so that its cells run in order in one kernel on one worker. Before the workers
 start, the controller trains what several notebooks and tests share (the quick models of
 notebooks 01-03, the full-profile Hallway model of the planning notebooks and its refitted
 networks) with every core, so that no worker waits for another's training.
 """
 
 import os
-from pathlib import Path
 
 import pytest
 
 os.environ["PCLAST_PROFILE"] = "quick"
 os.environ["PCLAST_QUIET"] = "1"
-
-
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Keep each notebook's cells together, in order, on one xdist worker."""
-    for item in items:
-        path = Path(str(item.path))
-        if path.suffix == ".ipynb":
-            item.add_marker(pytest.mark.xdist_group(path.stem))
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:
