@@ -50,9 +50,11 @@ def test_bench_cql_reports_milliseconds_per_update(monkeypatch, capsys, tmp_path
 
 def test_bench_threads_runs_each_workload_alone_and_beside_a_busy_process(monkeypatch):
     seen = []
+    # under xdist this worker may already have children (a notebook's kernel): ignore them
+    before = {child.pid for child in psutil.Process().children()}
 
     def probe():
-        children = psutil.Process().children()
+        children = [c for c in psutil.Process().children() if c.pid not in before]
         seen.append((torch.get_num_threads(), any(c.is_running() for c in children)))
         time.sleep(0.01)
 
@@ -68,7 +70,7 @@ def test_bench_threads_runs_each_workload_alone_and_beside_a_busy_process(monkey
         "2_threads_loaded_ms",
     }
     assert all(10.0 <= row[k] < 200.0 for k in row if k != "workload"), row
-    assert not psutil.Process().children()  # the busy process is gone
+    assert {c.pid for c in psutil.Process().children()} <= before  # the busy process is gone
 
 
 def test_bench_threads_workloads_run():
