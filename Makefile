@@ -20,10 +20,11 @@ lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-bench: setup  ## the environment, CQL and thread micro-benchmarks
+bench: setup  ## the environment, CQL, thread and exogenous-noise micro-benchmarks
 	$(PY) -m pclast_lite.bench env
 	$(PY) -m pclast_lite.bench cql
 	$(PY) -m pclast_lite.bench threads
+	$(PY) -m pclast_lite.bench exo
 
 lab: setup
 	$(VENV)/bin/jupyter lab notebooks/

@@ -1,4 +1,4 @@
-"""Micro-benchmarks: ``python -m pclast_lite.bench env | cql | threads``.
+"""Micro-benchmarks: ``python -m pclast_lite.bench env | cql | threads | exo``.
 
 ``env`` prints raw maze steps per second, Gymnasium ``env.step`` calls per second, the time to
 collect a 500K-transition dataset, and observation rendering throughput, per preset maze.
@@ -7,6 +7,8 @@ d3rlpy's default sizes and at the sweep's, the measurement behind the README's l
 ``threads`` times a training step, a planning step and a sweep run's CQL update with one torch
 thread and with one per core, each alone and beside another CPU-bound process: the measurement
 behind the default of :func:`pclast_lite.device.thread_count`.
+``exo`` times rendering a batch of 512 exogenous-noise observations (4 x 4 tiles, 3
+distractors) as images and as lit-pixel indices, and the exogenous-noise ``env.step``.
 
 Each command also writes its rows to ``results/bench/<what>.json`` (with the date, the core
 count and the package versions), which is where the README's measured figures come from.
@@ -32,6 +34,14 @@ from pclast_lite.config import CQLConfig, ModelConfig, PlannerConfig, Settings
 from pclast_lite.data import collect
 from pclast_lite.device import one_thread, torch_threads
 from pclast_lite.envs import HALLWAY, PRESETS, PointMazeEnv, render_observations
+from pclast_lite.envs.exo_maze import (
+    EXO_DISTRACTORS,
+    EXO_GRID,
+    ExoMazeEnv,
+    exo_index,
+    render_exo,
+    tile_layout,
+)
 from pclast_lite.io import write_json
 from pclast_lite.models import ForwardModel, InverseModel, PclastModel, RefinedNetworks
 from pclast_lite.planner import Planner
@@ -180,6 +190,32 @@ def bench_threads(repeats: int = 20, cores: int | None = None) -> list[dict[str,
     return rows
 
 
+def bench_exo(repeats: int = 200) -> list[dict[str, float | str]]:
+    """Milliseconds to render 512 noisy observations (images, indices) and per ``env.step``."""
+    rng = np.random.default_rng(0)
+    agent = HALLWAY.sample_free(rng, 512)
+    exo = HALLWAY.sample_free(rng, 512 * EXO_DISTRACTORS).reshape(512, EXO_DISTRACTORS, 2)
+    tiles = tile_layout(EXO_GRID, EXO_DISTRACTORS, 0)
+    rows = []
+    for what, render in (("images", render_exo), ("indices", exo_index)):
+        start = time.perf_counter()
+        for _ in range(repeats):
+            render(agent, exo, tiles, EXO_GRID)
+        ms = 1e3 * (time.perf_counter() - start) / repeats
+        rows.append({"workload": f"render 512 observations ({what})", "ms": ms})
+    env = ExoMazeEnv(HALLWAY)
+    env.reset(seed=0)
+    actions = rng.uniform(-0.2, 0.2, size=(5000, 2))
+    start = time.perf_counter()
+    for action in actions:
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
+    ms = 1e3 * (time.perf_counter() - start) / len(actions)
+    rows.append({"workload": "ExoMazeEnv.step", "ms": ms})
+    return rows
+
+
 def save_rows(what: str, rows: list[dict[str, float | str]], seconds: float) -> Path:
     """Write ``results/bench/<what>.json``: the rows, the date, the cores and the versions."""
     record = {
@@ -196,7 +232,7 @@ def save_rows(what: str, rows: list[dict[str, float | str]], seconds: float) -> 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(description="pclast_lite micro-benchmarks")
-    parser.add_argument("what", choices=["env", "cql", "threads"])
+    parser.add_argument("what", choices=["env", "cql", "threads", "exo"])
     parser.add_argument("--transitions", type=int, default=500_000)
     parser.add_argument("--updates", type=int, default=100)
     parser.add_argument("--repeats", type=int, default=20, help="units per threads measurement")
@@ -208,6 +244,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{'ms per unit':14}" + "".join(f"{k.removesuffix('_ms'):>20}" for k in keys))
         for row in rows:
             print(f"{row['workload']:14}" + "".join(f"{row[k]:20.1f}" for k in keys))
+    elif args.what == "exo":
+        rows = bench_exo()
+        for row in rows:
+            print(f"{row['workload']:40} {row['ms']:8.3f} ms")
     elif args.what == "cql":
         rows = bench_cql(args.updates)
         for row in rows:

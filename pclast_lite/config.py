@@ -27,6 +27,14 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
         "planning_train": {"steps": 5000},
         "refine": {"forward_steps": 20_000, "inverse_steps": 5000},
         "forward_study": {"lengths": (5000, 20_000, 50_000), "design_steps": 20_000},
+        "exo": {
+            "walk_transitions": 200_000,
+            "quality_transitions": 100_000,
+            "representation_steps": 1500,
+            "cql_steps": 1500,
+            "probe_steps": 3000,
+            "pairs": 100,
+        },
     },
     "quick": {
         "data": {"num_transitions": 100_000},
@@ -42,6 +50,14 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
         "planning_train": {"steps": 5000},
         "refine": {"forward_steps": 3000, "inverse_steps": 3000},
         "forward_study": {"lengths": (500, 1000, 3000), "design_steps": 500},
+        "exo": {
+            "walk_transitions": 30_000,
+            "quality_transitions": 5000,
+            "representation_steps": 200,
+            "cql_steps": 20,
+            "probe_steps": 500,
+            "pairs": 10,
+        },
     },
 }
 """The profiles: for each, the fields each stage's configuration sets away from its defaults."""
@@ -613,6 +629,89 @@ class RIGConfig(_Config):
 
 
 @dataclass(frozen=True)
+class ExoConfig(_Config):
+    """The exogenous-noise experiment of notebook 07 (paper §4.6, on a maze)."""
+
+    walk_transitions: int
+    """Length of the random walk every representation is trained on."""
+
+    quality_transitions: int
+    """Length of each offline-RL dataset (expert, medium, medium-expert)."""
+
+    representation_steps: int
+    """Gradient steps of every representation (the same budget for all six)."""
+
+    cql_steps: int
+    """CQL updates per (representation, dataset quality)."""
+
+    probe_steps: int
+    """Adam steps of each probe fitted on frozen features (agent, distractor)."""
+
+    pairs: int
+    """Start/goal pairs of every evaluation (offline RL and planner)."""
+
+    maze: str = "hallway"
+    """The maze the agent moves in; the distractors walk in the same layout."""
+
+    grid: int = 4
+    """Tiles per side of the observation (paper: 4 × 4); must divide 100."""
+
+    distractors: int = 3
+    """Exogenous point masses, each in its own tile (paper: 3)."""
+
+    layout_seed: int = 0
+    """Seed of the distractors' tiles, shared by the datasets and the evaluation environment."""
+
+    episode_steps: int = 100
+    """Longest episode of the expert and medium policies before a new goal is drawn."""
+
+    random_share: float = 0.5
+    """Probability that the medium policy takes a uniformly random action."""
+
+    batch_size: int = 512
+    """Transitions per representation step (as φ's training)."""
+
+    lr: float = 1e-3
+    """Adam's learning rate of every representation (as φ's training)."""
+
+    temperature: float = 0.1
+    """Temperature of the InfoNCE losses (DRIML, CURL)."""
+
+    curl_shift: int = 4
+    """Largest shift in pixels of CURL's random-translation augmentation."""
+
+    curl_momentum: float = 0.95
+    """Polyak rate of CURL's key encoder (its exponential moving average keeps this share)."""
+
+    clusters: int = 16
+    """k of the k-means clusters whose fragmentation is measured."""
+
+    seed: int = 0
+    """Seed of the datasets, of every training and of the evaluation environment."""
+
+    def __post_init__(self) -> None:
+        for name in ("walk_transitions", "quality_transitions", "representation_steps"):
+            _positive_int(name, getattr(self, name))
+        for name in ("cql_steps", "probe_steps", "pairs", "episode_steps", "batch_size"):
+            _positive_int(name, getattr(self, name))
+        for name in ("grid", "clusters"):
+            _positive_int(name, getattr(self, name))
+        for name in ("distractors", "layout_seed", "curl_shift", "seed"):
+            _non_negative_int(name, getattr(self, name))
+        if 100 % self.grid:
+            raise ValueError(f"grid must divide 100 (the image side); got {self.grid}")
+        if self.distractors > self.grid * self.grid - 1:
+            raise ValueError(
+                f"a {self.grid} x {self.grid} grid has {self.grid**2 - 1} tiles besides the "
+                f"agent's; it cannot hold {self.distractors} distractors"
+            )
+        _unit_interval("random_share", self.random_share)
+        _unit_interval("curl_momentum", self.curl_momentum)
+        _positive_float("lr", self.lr)
+        _positive_float("temperature", self.temperature)
+
+
+@dataclass(frozen=True)
 class Settings:
     """Every stage's configuration for one profile; build it with :meth:`for_profile`.
 
@@ -666,6 +765,9 @@ class Settings:
     rig: RIGConfig
     """The RIG rows of Table 1."""
 
+    exo: ExoConfig
+    """Notebook 07's exogenous-noise experiment."""
+
     @classmethod
     def for_profile(cls, profile: str | None = None) -> Settings:
         """The settings of ``profile`` (default: ``PCLAST_PROFILE``), from :data:`PROFILE_SIZES`."""
@@ -689,6 +791,7 @@ class Settings:
             ppo=PPOConfig(**sizes["ppo"]),
             cql=CQLConfig(**sizes["cql"]),
             rig=RIGConfig(**sizes["rig"]),
+            exo=ExoConfig(**sizes["exo"]),
         )
 
     @property

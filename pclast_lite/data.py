@@ -75,6 +75,11 @@ class TransitionDataset:
         """Observation images of ``states[index]``, shape ``(len(index), 1, 100, 100)``."""
         return render_observations(self.states[np.asarray(index)])
 
+    def observation_index(self, index: np.ndarray) -> np.ndarray:
+        """Lit pixels ``(len(index), 1)`` of the observations of ``states[index]``: what a
+        one-hot-aware encoder reads (:meth:`PclastModel.encode_index`)."""
+        return position_to_index(self.states[np.asarray(index)])[:, None]
+
     @property
     def sha256(self) -> str:
         """Checksum of the arrays, as stored in the file."""
@@ -130,8 +135,9 @@ def save(dataset: TransitionDataset, path: str | Path) -> Path:
     return atomic_write(path, write)
 
 
-def load(path: str | Path, maze: Maze | str | None = None) -> TransitionDataset:
-    """Read and validate a dataset file; with ``maze``, also check it was collected there."""
+def read_archive(path: str | Path, names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], dict]:
+    """The arrays ``names`` and the validated ``meta`` record (schema version, its checksum) of a
+    dataset archive; any defect is a ``ValueError`` that names the file."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no dataset file at {path}")
@@ -142,14 +148,14 @@ def load(path: str | Path, maze: Maze | str | None = None) -> TransitionDataset:
     if not isinstance(archive, np.lib.npyio.NpzFile):
         raise ValueError(f"{path} holds a single .npy array, not a pclast_lite dataset archive")
     with archive:
-        missing = {"states", "actions", "meta"} - set(archive.files)
+        missing = {*names, "meta"} - set(archive.files)
         if missing:
             raise ValueError(
                 f"{path} is not a pclast_lite dataset: it lacks {sorted(missing)} "
                 f"(has {sorted(archive.files)})"
             )
         try:
-            states, actions = archive["states"], archive["actions"]
+            arrays = {name: archive[name] for name in names}
             meta = json.loads(str(archive["meta"]))
         except (ValueError, zipfile.BadZipFile, OSError) as error:
             raise ValueError(
@@ -171,6 +177,14 @@ def load(path: str | Path, maze: Maze | str | None = None) -> TransitionDataset:
             f"{path}: meta record checksum mismatch; its maze, seed or size was edited "
             "or the file is corrupt"
         )
+    return arrays, meta
+
+
+def load(path: str | Path, maze: Maze | str | None = None) -> TransitionDataset:
+    """Read and validate a dataset file; with ``maze``, also check it was collected there."""
+    path = Path(path)
+    arrays, meta = read_archive(path, ("states", "actions"))
+    states, actions = arrays["states"], arrays["actions"]
     n = meta.get("num_transitions")
     if states.dtype != np.float64 or actions.dtype != np.float64:
         raise ValueError(

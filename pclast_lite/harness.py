@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Protocol, runtime_checkable
@@ -118,11 +119,24 @@ class Episode:
         return float(np.linalg.norm(np.diff(self.positions, axis=0), axis=1).sum())
 
 
+EnvFactory = Callable[[Maze, int], PointMazeEnv]
+"""Builds the environment of one episode from the maze and the step budget."""
+
+
 def run_episode(
-    agent: Agent, maze: Maze, start: np.ndarray, goal: np.ndarray, budget: int
+    agent: Agent,
+    maze: Maze,
+    start: np.ndarray,
+    goal: np.ndarray,
+    budget: int,
+    make_env: EnvFactory | None = None,
 ) -> Episode:
-    """Run ``agent`` from ``start`` towards ``goal`` for at most ``budget`` steps."""
-    env = PointMazeEnv(maze, max_episode_steps=int(budget))
+    """Run ``agent`` from ``start`` towards ``goal`` for at most ``budget`` steps, in a
+    :class:`PointMazeEnv` or the environment ``make_env(maze, budget)`` builds."""
+    if make_env is None:
+        env = PointMazeEnv(maze, max_episode_steps=int(budget))
+    else:
+        env = make_env(maze, int(budget))
     observation, info = env.reset(options={"start": start, "goal": goal})
     agent.reset(info["goal_image"])
     episode = Episode(positions=np.empty((0, 2)), success=False)
@@ -213,8 +227,13 @@ def summarize(episodes: list[Episode], pairs: EvaluationSet) -> dict[str, float]
 
 
 @with_threads
-def evaluate(agent: Agent, pairs: EvaluationSet) -> tuple[list[Episode], dict[str, float]]:
-    """Run one episode per pair and summarise; the summary also has the wall ``seconds``."""
+def evaluate(
+    agent: Agent, pairs: EvaluationSet, make_env: EnvFactory | None = None
+) -> tuple[list[Episode], dict[str, float]]:
+    """Run one episode per pair and summarise; the summary also has the wall ``seconds``.
+
+    ``make_env(maze, budget)`` builds each episode's environment (default: the point maze).
+    """
     if not isinstance(agent, Agent):
         raise TypeError(
             f"agent must have reset(goal_image) and act(observation); got {type(agent).__name__}"
@@ -222,7 +241,7 @@ def evaluate(agent: Agent, pairs: EvaluationSet) -> tuple[list[Episode], dict[st
     start = time.perf_counter()
     triples = zip(pairs.starts, pairs.goals, pairs.budgets, strict=True)
     episodes = [
-        run_episode(agent, pairs.maze, s, g, b)
+        run_episode(agent, pairs.maze, s, g, b, make_env)
         for s, g, b in progress(triples, total=len(pairs.starts), desc="episodes")
     ]
     summary = summarize(episodes, pairs)

@@ -79,12 +79,15 @@ class CompactEncoder(nn.Module):
         return self.rest(hidden)
 
     def forward_indices(self, index: torch.Tensor) -> torch.Tensor:
-        """Encode one-hot images given by their flat pixel index ``(B,)``."""
+        """Encode images given by their lit pixels: flat indices ``(B,)`` of one-hot images, or
+        ``(B, m)`` for images with ``m`` pixels set (the exogenous-noise maze); the first layer
+        is linear, so an image's hidden units are the sum of its pixels' rows."""
         row, col = index // GRID_SIZE, index % GRID_SIZE
         hidden = self.bias
         for factor, table in zip(POOL_FACTORS, self.tables, strict=True):
             cell = (row // factor) * (GRID_SIZE // factor) + col // factor
-            hidden = hidden + F.embedding(cell, table)
+            rows = F.embedding(cell, table)
+            hidden = hidden + (rows.sum(dim=1) if index.ndim == 2 else rows)
         return self.rest(hidden)
 
 
@@ -257,6 +260,21 @@ class PclastModel(nn.Module):
             index = torch.as_tensor(position_to_index(states), device=DEVICE)
             return self.encoder.forward_indices(index)
         return self.encoder(torch.as_tensor(render_observations(states), device=DEVICE))
+
+    def encode_index(self, index: np.ndarray) -> torch.Tensor:
+        """φ of images given by their lit pixels ``(B, m)`` (``dataset.observation_index``), as a
+        tensor with gradients."""
+        index = np.asarray(index, dtype=np.int64)
+        if isinstance(self.encoder, CompactEncoder):
+            return self.encoder.forward_indices(torch.as_tensor(index, device=DEVICE))
+        images = np.zeros((len(index), IMAGE_PIXELS), dtype=np.uint8)
+        np.put_along_axis(images, index, 1, axis=1)
+        images = images.reshape(-1, 1, GRID_SIZE, GRID_SIZE)
+        return self.encoder(torch.as_tensor(images, device=DEVICE))
+
+    def encode_observations(self, index: np.ndarray) -> np.ndarray:
+        """φ of images given by their lit pixels ``(n, m)``: latents ``(n, latent_dim)``."""
+        return self._batched(self.encode_index, np.asarray(index, dtype=np.int64))
 
     @torch.no_grad()
     def _batched(self, fn: Any, *arrays: np.ndarray, batch: int = 4096) -> np.ndarray:

@@ -90,8 +90,8 @@ def inverse_objective(
     ``t`` and ``k ~ U(1, K_max)`` come from :func:`sample_batch`. Returns the loss, ŝ_t = φ(x_t)
     (with its gradient, so the caller can detach it for the other losses) and the log.
     """
-    s_t = model.encode_batch(dataset.states[t])
-    s_tk = model.encode_batch(dataset.states[t + k])
+    s_t = model.encode_index(dataset.observation_index(t))
+    s_tk = model.encode_index(dataset.observation_index(t + k))
     a_t = torch.as_tensor(dataset.actions[t], dtype=torch.float32, device=DEVICE)
     k_t = torch.as_tensor(k, device=DEVICE)
     loss, log = inverse_loss(model.inverse, model.config, s_t, s_tk, k_t, a_t)
@@ -147,8 +147,8 @@ def map_objective(
     L_ψ never reaches φ (paper §3.3: a contrastive φ could pick up exogenous noise).
     """
     with torch.no_grad():
-        s_pos = model.encode_batch(dataset.states[t + d])
-        s_neg = model.encode_batch(dataset.states[r])
+        s_pos = model.encode_index(dataset.observation_index(t + d))
+        s_neg = model.encode_index(dataset.observation_index(r))
     return contrastive_loss(model.map, anchor, s_pos, s_neg)
 
 
@@ -225,7 +225,7 @@ def training_step(
     anchor = s_t.detach()
     ctr, log_map = map_objective(model, dataset, anchor, batch.t, batch.d, batch.r)
     with torch.no_grad():
-        s_next = model.encode_batch(dataset.states[batch.t + 1])
+        s_next = model.encode_index(dataset.observation_index(batch.t + 1))
     a_t = torch.as_tensor(dataset.actions[batch.t], dtype=torch.float32, device=DEVICE)
     fwd, log_fwd = forward_loss(model.forward_model, anchor, a_t, s_next)
     true = torch.as_tensor(dataset.states[batch.t], dtype=torch.float32, device=DEVICE)
@@ -352,6 +352,18 @@ def get_model(
             f"dataset ({dataset.maze.name!r}, {len(dataset)} transitions, seed {dataset.seed}) "
             f"is not the walk of {maze.name!r} that {data_config} describes"
         )
+    return get_trained(dataset, model_config, train_config, root)
+
+
+def get_trained(
+    dataset: TransitionDataset,
+    model_config: ModelConfig,
+    train_config: TrainConfig,
+    root: Path | None = None,
+) -> TrainResult:
+    """Load the cached model trained on ``dataset`` (any walk, the exogenous-noise ones
+    included) with these configs, or train and cache it; the key covers the dataset's checksum."""
+    maze = dataset.maze
     expect = {
         "maze": maze.to_dict(),
         "dataset_sha256": dataset.sha256,

@@ -78,3 +78,25 @@ def test_bench_threads_workloads_run():
     assert set(workloads) == {"training step", "planning step", "sweep update"}
     for work in workloads.values():
         work()
+
+
+def test_bench_exo_times_rendering_it_reports(monkeypatch, capsys, tmp_path):
+    monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
+    real_render = bench.render_exo
+
+    def slow_render(*args):
+        time.sleep(0.002)
+        return real_render(*args)
+
+    monkeypatch.setattr(bench, "render_exo", slow_render)
+    rows = bench.bench_exo(repeats=5)
+    assert [r["workload"] for r in rows] == [
+        "render 512 observations (images)",
+        "render 512 observations (indices)",
+        "ExoMazeEnv.step",
+    ]
+    assert rows[0]["ms"] >= 2.0 and rows[0]["ms"] > rows[1]["ms"]
+    assert 0 < rows[2]["ms"] < 5.0
+    assert main(["exo"]) == 0
+    record = json.loads((tmp_path / "results" / "bench" / "exo.json").read_text())
+    assert [r["workload"] for r in record["rows"]] == [r["workload"] for r in rows]

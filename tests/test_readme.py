@@ -125,3 +125,22 @@ def test_readme_benchmarks_quote_their_records():
         cells = _row(section, row["workload"])
         keys = [k for k in row if k != "workload"]
         assert cells == [f"{row[k]:.0f}" for k in keys], row["workload"]
+
+
+def test_readme_exo_table_quotes_notebook_07():
+    metrics = _results("07_exogenous_noise")["metrics"]
+    section = _section("### Exogenous noise (notebook 07)")
+    names = {"acro": "ACRO", "pclast": "PCLaSt", "inverse": "1-step inverse"}
+    names |= {"driml": "DRIML", "homer": "HOMER", "curl": "CURL"}
+    for key, name in names.items():
+        agent, share, frag, cql = _row(section, name)
+        assert agent.split(" / ")[0] == f"{metrics['probes'][key]['agent_px']:.2f}", name
+        assert share == f"{metrics['probes'][key]['distractor_share_of_chance']:.2f}", name
+        assert frag.split(" / ")[0] == f"{100 * metrics['fragmentation'][key]:.1f} %", name
+        if key in metrics["noise_free_probes"]:
+            assert agent.split(" / ")[1] == f"{metrics['noise_free_probes'][key]['agent_px']:.2f}"
+        scores = [
+            metrics["offline_rl"][f"{q}/{key}"]["success_rate"]
+            for q in ("medium", "medium-expert", "expert")
+        ]
+        assert cql == " / ".join(f"{s:.0f}" for s in scores), name

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,9 +71,13 @@ class GoalBatch:
 class RelabelledWalk:
     """Samples goal-conditioned transitions from a :class:`TransitionDataset` (see module doc)."""
 
-    def __init__(self, dataset: TransitionDataset, config: CQLConfig) -> None:
+    def __init__(
+        self, dataset: TransitionDataset, config: CQLConfig, index: np.ndarray | None = None
+    ) -> None:
         self.states = dataset.states
-        self.index = position_to_index(dataset.states)
+        # The row of each state in the features table: its pixel for one-hot images, or (for
+        # the exogenous-noise maze, whose observations are not one pixel) its own row.
+        self.index = position_to_index(dataset.states) if index is None else np.asarray(index)
         self.actions = (dataset.actions / MAX_ACTION).astype(np.float32)
         self.config = config
 
@@ -274,14 +279,34 @@ def train_cql(
     ``table`` is the frozen representation ``(10000, d)`` or ``None`` for image inputs. Critics
     need the exploration data only, never the environment; the curve is measured on ``pairs``.
     """
-    rng = seed_everything(seed)
-    walk = RelabelledWalk(dataset, config)
-    learner = CQL(table, config)
     curve = LearningCurve()
     marks = set(checkpoints(config.gradient_steps, config.curve_points))
+
+    def record(step: int, learner: CQL) -> None:
+        if step in marks:
+            curve.record(step, learner.policy(), pairs)
+
+    learner, losses = fit_cql(RelabelledWalk(dataset, config), table, config, seed, record)
+    return learner.policy(), curve, losses
+
+
+def fit_cql(
+    walk: RelabelledWalk,
+    table: np.ndarray | None,
+    config: CQLConfig,
+    seed: int,
+    after_step: Callable[[int, CQL], None] | None = None,
+) -> tuple[CQL, dict[str, float]]:
+    """The CQL learner after ``config.gradient_steps`` updates on ``walk``, and its last losses.
+
+    ``table`` holds a frozen feature row for each index ``walk`` yields (``None``: image inputs);
+    ``after_step(step, learner)`` runs after every update (learning curves).
+    """
+    rng = seed_everything(seed)
+    learner = CQL(table, config)
     losses: dict[str, float] = {}
     for step in progress(range(1, config.gradient_steps + 1), config.gradient_steps, "CQL"):
         losses = learner.update(walk.sample(config.batch_size, rng))
-        if step in marks:
-            curve.record(step, learner.policy(), pairs)
-    return learner.policy(), curve, losses
+        if after_step is not None:
+            after_step(step, learner)
+    return learner, losses

@@ -183,7 +183,8 @@ class PixelAdam(torch.optim.Adam):
 class PairFeatures(nn.Module):
     """Features of a (current, goal) pixel pair: a frozen table lookup, or learned on images.
 
-    With ``table`` ``(10000, d)`` the output is ``[table[current], table[goal]]`` (``2d``). With
+    With ``table`` ``(rows, d)`` (one row per pixel, or per observation of a walk whose images
+    are not one-hot) the output is ``[table[current], table[goal]]`` (``2d``). With
     ``table=None`` it is ``ReLU(W_c x_current + W_g x_goal + b)`` (``hidden``, required then),
     the first layer of an MLP on the two raw images.
     """
@@ -200,7 +201,9 @@ class PairFeatures(nn.Module):
             self.out_dim = hidden
             self.register_buffer("table", None)
         else:
-            table = check_table(table).astype(np.float32)
+            table = np.asarray(table, dtype=np.float32)
+            if table.ndim != 2:
+                raise ValueError(f"table must be 2-d (rows, d); got shape {table.shape}")
             self.current = self.goal = None
             self.register_buffer("table", torch.as_tensor(table))
             self.out_dim = 2 * table.shape[1]

@@ -31,14 +31,24 @@ ENV_IDS: dict[tuple[str, str], str] = {
 """Registered Gymnasium id for each (preset name, reward type)."""
 
 
+EXO_ENV_IDS: dict[tuple[str, str], str] = {
+    (name, reward): f"pclast_lite/{name.capitalize()}Exo{'Dense' if reward == 'dense' else ''}-v0"
+    for name in PRESETS
+    for reward in ("sparse", "dense")
+}
+"""Registered id of the exogenous-noise maze (4 x 4 tiles, 3 distractors by default) for each
+(preset name, reward type); ``gym.make(id, grid=..., distractors=...)`` changes the layout."""
+
+
 def _register() -> None:
-    for (name, reward), env_id in ENV_IDS.items():
-        if env_id not in gym.registry:
-            gym.register(
-                id=env_id,
-                entry_point="pclast_lite.envs.point_maze:PointMazeEnv",
-                kwargs={"maze": name, "reward_type": reward},
-            )
+    for ids, entry in ((ENV_IDS, "point_maze:PointMazeEnv"), (EXO_ENV_IDS, "exo_maze:ExoMazeEnv")):
+        for (name, reward), env_id in ids.items():
+            if env_id not in gym.registry:
+                gym.register(
+                    id=env_id,
+                    entry_point=f"pclast_lite.envs.{entry}",
+                    kwargs={"maze": name, "reward_type": reward},
+                )
 
 
 _register()
@@ -46,6 +56,7 @@ _register()
 __all__ = [
     "DEFAULT_MAX_EPISODE_STEPS",
     "ENV_IDS",
+    "EXO_ENV_IDS",
     "GRID_SIZE",
     "HALLWAY",
     "MAX_ACTION",
