@@ -135,8 +135,10 @@ def test_pair_features_table_and_learned():
     learned = PairFeatures(None, hidden=5)
     assert learned.out_dim == 5 and learned(torch.tensor([3]), torch.tensor([4])).shape == (1, 5)
     assert not any(p.requires_grad for p in features.parameters())
-    with pytest.raises(ValueError, match="table must have shape"):
-        PairFeatures(np.zeros((10, 3)), hidden=5)
+    # Any number of rows: one per pixel, or one per observation of a walk (notebook 07).
+    assert PairFeatures(np.zeros((10, 3)), hidden=5).out_dim == 6
+    with pytest.raises(ValueError, match="table must be 2-d"):
+        PairFeatures(np.zeros(10), hidden=5)
     with pytest.raises(ValueError, match="positive int hidden"):
         PairFeatures(None)
 

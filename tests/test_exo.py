@@ -328,7 +328,8 @@ def test_env_factory_repeats_an_evaluation_and_drops_distractors_on_request():
     first, second = distractor_walks(ExoEnvFactory(CONFIG)), distractor_walks(ExoEnvFactory(CONFIG))
     assert np.array_equal(first, second)
     assert not np.array_equal(first[0], first[1])  # each episode has its own distractor walks
-    assert distractor_walks(ExoEnvFactory(CONFIG, distractors=0)).sum(axis=(3, 4, 5)).max() == 1
+    lit = distractor_walks(ExoEnvFactory(CONFIG, distractors=0)).sum(axis=(2, 3, 4))
+    assert np.all(lit == 1)  # the agent alone
 
 
 def test_standardiser_and_feature_agent():
@@ -356,7 +357,9 @@ def test_probe_errors_on_a_representation_that_is_the_truth():
     from pclast_lite.exo_study import probe_errors
     from pclast_lite.representations import Representation
 
-    data = collect_exo("hallway", "random", 2000, CONFIG, seed=0)
+    # Long enough that the agent's position says little about the time, and so about where
+    # the distractor is: on a short walk a probe can learn the distractor from that alone.
+    data = collect_exo("hallway", "random", 30_000, CONFIG, seed=0)
 
     class Truth(Representation):
         # Features are the agent's tile pixel (row, column): exact for the agent, blind to the rest.
