@@ -14,6 +14,8 @@ import os
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
+from pclast_lite.envs.exo_maze import check_layout
+
 PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
     "full": {
         "data": {"num_transitions": 500_000},
@@ -698,13 +700,7 @@ class ExoConfig(_Config):
             _positive_int(name, getattr(self, name))
         for name in ("distractors", "layout_seed", "curl_shift", "seed"):
             _non_negative_int(name, getattr(self, name))
-        if 100 % self.grid:
-            raise ValueError(f"grid must divide 100 (the image side); got {self.grid}")
-        if self.distractors > self.grid * self.grid - 1:
-            raise ValueError(
-                f"a {self.grid} x {self.grid} grid has {self.grid**2 - 1} tiles besides the "
-                f"agent's; it cannot hold {self.distractors} distractors"
-            )
+        check_layout(self.grid, self.distractors)  # the environment's own rule
         _unit_interval("random_share", self.random_share)
         _unit_interval("curl_momentum", self.curl_momentum)
         _positive_float("lr", self.lr)

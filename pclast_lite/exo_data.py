@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from pclast_lite.config import ExoConfig, expect_type
+from pclast_lite.config import DataConfig, ExoConfig, expect_type
 from pclast_lite.data import SCHEMA_VERSION, TransitionDataset, cache_dir, read_archive
 from pclast_lite.envs.exo_maze import check_layout, exo_index, render_index, tile_layout
 from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze
@@ -94,11 +94,9 @@ class GeodesicExpert:
         reach &= np.cumprod(reach).astype(bool)
         start = np.repeat(position[None], len(targets), axis=0)
         clear = reach.copy()
-        if len(self.oracle._walls):
-            clear[reach] = (
-                segment_clearance(start[reach], targets[reach], self.oracle._walls)
-                > self.maze.radius
-            )
+        walls = self.maze.interior_segments
+        if len(walls):
+            clear[reach] = segment_clearance(start[reach], targets[reach], walls) > self.maze.radius
         ahead = np.flatnonzero(clear)
         target = targets[ahead[-1]] if len(ahead) else targets[0]
         return np.clip(target - position, -MAX_ACTION, MAX_ACTION)
@@ -196,13 +194,7 @@ def collect_exo(
     expect_type("config", config, ExoConfig)
     if quality not in QUALITIES:
         raise ValueError(f"quality must be one of {QUALITIES}; got {quality!r}")
-    if isinstance(num_transitions, bool) or not isinstance(num_transitions, int):
-        raise ValueError(f"num_transitions must be a positive int; got {num_transitions!r}")
-    if num_transitions < 1 or isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(
-            f"num_transitions must be positive and seed a non-negative int; got "
-            f"{num_transitions!r} and {seed!r}"
-        )
+    DataConfig(num_transitions=num_transitions, seed=seed)  # a clear error for a bad size or seed
     rng = np.random.default_rng([seed, QUALITIES.index(quality)])
     states, actions = _agent_walk(maze, quality, config, num_transitions, rng)
     exo = np.empty((num_transitions + 1, config.distractors, 2))

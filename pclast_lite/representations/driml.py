@@ -21,7 +21,7 @@ from torch.nn import functional as F
 from pclast_lite.data import TransitionDataset
 from pclast_lite.device import DEVICE
 from pclast_lite.models import CompactEncoder
-from pclast_lite.representations.common import EMBEDDING, info_nce
+from pclast_lite.representations.common import EMBEDDING, encode, info_nce
 
 
 class DrimlObjective(nn.Module):
@@ -43,10 +43,7 @@ class DrimlObjective(nn.Module):
         rng: np.random.Generator,
     ) -> torch.Tensor:
         """L_DRIML over the transitions at ``t`` (the batch is its own set of negatives)."""
-        s_t = encoder.forward_indices(torch.as_tensor(dataset.observation_index(t), device=DEVICE))
-        s_next = encoder.forward_indices(
-            torch.as_tensor(dataset.observation_index(t + 1), device=DEVICE)
-        )
+        s_t, s_next = encode(encoder, dataset, t), encode(encoder, dataset, t + 1)
         a_t = torch.as_tensor(dataset.actions[t], dtype=torch.float32, device=DEVICE)
         q = F.normalize(self.query(torch.cat([s_t, a_t], dim=1)), dim=1)
         k = F.normalize(self.key(s_next), dim=1)

@@ -20,6 +20,7 @@ from torch.nn import functional as F
 from pclast_lite.data import TransitionDataset
 from pclast_lite.device import DEVICE
 from pclast_lite.models import CompactEncoder
+from pclast_lite.representations.common import encode
 
 
 class HomerObjective(nn.Module):
@@ -45,9 +46,7 @@ class HomerObjective(nn.Module):
         """L_HOMER over ``t``: the first half paired with x_{t+1}, the rest with random x."""
         real = np.arange(len(t)) < len(t) // 2
         other = np.where(real, t + 1, rng.integers(0, len(dataset) + 1, size=len(t)))
-        encode = encoder.forward_indices
-        s_t = encode(torch.as_tensor(dataset.observation_index(t), device=DEVICE))
-        s_other = encode(torch.as_tensor(dataset.observation_index(other), device=DEVICE))
+        s_t, s_other = encode(encoder, dataset, t), encode(encoder, dataset, other)
         a_t = torch.as_tensor(dataset.actions[t], dtype=torch.float32, device=DEVICE)
         labels = torch.as_tensor(real, dtype=torch.float32, device=DEVICE)
         return F.binary_cross_entropy_with_logits(self.logits(s_t, a_t, s_other), labels)
