@@ -1,4 +1,4 @@
-"""Micro-benchmarks: ``python -m pclast_lite.bench env | cql | threads | exo``.
+"""Micro-benchmarks: ``python -m pclast_lite.bench env | cql | threads | exo | arm``.
 
 ``env`` prints raw maze steps per second, Gymnasium ``env.step`` calls per second, the time to
 collect a 500K-transition dataset, and observation rendering throughput, per preset maze.
@@ -9,6 +9,10 @@ thread and with one per core, each alone and beside another CPU-bound process: t
 behind the default of :func:`pclast_lite.device.thread_count`.
 ``exo`` times rendering a batch of 512 exogenous-noise observations (4 x 4 tiles, 3
 distractors) as images and as lit-pixel indices, and the exogenous-noise ``env.step``.
+``arm`` times the planar arm: collecting its 500K-transition walk, its kinematic step against
+pymunk motors tracking the same poses (the measurement behind the arm's kinematic joints),
+``env.step`` with rendering, batch rendering, and, as a yardstick of the machine's speed in the
+same run, the point maze's ``env.step``.
 
 Each command also writes its rows to ``results/bench/<what>.json`` (with the date, the core
 count and the package versions), which is where the README's measured figures come from.
@@ -26,14 +30,26 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import pymunk
 import torch
 
+from pclast_lite.arm_data import collect_arm
 from pclast_lite.baselines.cql import CQL, RelabelledWalk
 from pclast_lite.baselines.features import PIXELS
 from pclast_lite.config import CQLConfig, ModelConfig, PlannerConfig, Settings
 from pclast_lite.data import collect
 from pclast_lite.device import one_thread, torch_threads
 from pclast_lite.envs import HALLWAY, PRESETS, PointMazeEnv, render_observations
+from pclast_lite.envs.arm import (
+    JOINT_LIMITS,
+    LINK_LENGTHS,
+    LINK_RADIUS,
+    PlanarArm,
+    end_effector,
+    forward_kinematics,
+    render_arm,
+)
+from pclast_lite.envs.arm_reach import ArmReachEnv
 from pclast_lite.envs.exo_maze import (
     EXO_DISTRACTORS,
     EXO_GRID,
@@ -216,6 +232,108 @@ def bench_exo(repeats: int = 200) -> list[dict[str, float | str]]:
     return rows
 
 
+def _steps_per_second(env: PointMazeEnv | ArmReachEnv, steps: int) -> float:
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-0.2, 0.2, size=(steps, 2))
+    start = time.perf_counter()
+    for action in actions:
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
+    return steps / (time.perf_counter() - start)
+
+
+class _MotorArm:
+    """The arm as dynamic pymunk bodies on pivot joints with limits, each joint driven by a
+    ``SimpleMotor`` whose rate closes the remaining angle error in the sub-steps left: the
+    alternative to :class:`PlanarArm`'s kinematic step that ``bench arm`` measures."""
+
+    def __init__(self, q: np.ndarray, substeps: int, duration: float = 0.1) -> None:
+        self.space = pymunk.Space()
+        self.space.iterations = 30
+        self.substeps, self.dt = substeps, duration / substeps
+        joints, heading = forward_kinematics(np.asarray(q)), np.cumsum(q)
+        previous = self.space.static_body
+        self.bodies: list[pymunk.Body] = []
+        self.motors: list[pymunk.SimpleMotor] = []
+        for i, length in enumerate(LINK_LENGTHS):
+            moment = pymunk.moment_for_segment(1.0, (0, 0), (length, 0), LINK_RADIUS)
+            body = pymunk.Body(1.0, moment)
+            body.position, body.angle = tuple(joints[i]), float(heading[i])
+            shape = pymunk.Segment(body, (0, 0), (length, 0), LINK_RADIUS)
+            shape.filter = pymunk.ShapeFilter(group=1)
+            motor = pymunk.SimpleMotor(previous, body, 0.0)
+            motor.max_force = 1e6
+            low, high = JOINT_LIMITS[i]
+            self.space.add(body, shape, motor, pymunk.RotaryLimitJoint(previous, body, low, high))
+            self.space.add(pymunk.PivotJoint(previous, body, tuple(joints[i])))
+            self.bodies.append(body)
+            self.motors.append(motor)
+            previous = body
+
+    def pose(self) -> np.ndarray:
+        """The joint angles, relative as in :class:`PlanarArm`."""
+        angles = [body.angle for body in self.bodies]
+        return np.array([angles[0], angles[1] - angles[0], angles[2] - angles[1]])
+
+    def track(self, target: np.ndarray) -> None:
+        """Drive the joints to ``target`` over one step's sub-steps, then stop the bodies."""
+        for k in range(self.substeps):
+            left = (self.substeps - k) * self.dt
+            for motor, error in zip(self.motors, target - self.pose(), strict=True):
+                motor.rate = -error / left  # the motor holds w_a - w_b at its rate
+            self.space.step(self.dt)
+        for body in self.bodies:
+            body.velocity, body.angular_velocity = (0.0, 0.0), 0.0
+
+
+def bench_arm(num_transitions: int = 500_000, steps: int = 2000) -> list[dict[str, float | str]]:
+    """The arm's walk, ``env.step`` and rendering, with the point maze's ``env.step`` beside;
+    and pymunk motors tracking the kinematic poses of a ``steps``-step walk with 5 and 20
+    sub-steps per step (microseconds per step and the largest end-effector error). ``env.step``
+    is timed over ``steps`` steps, the point maze's over ten times as many."""
+    arm = PlanarArm()
+    start = time.perf_counter()
+    collect_arm(arm, num_transitions, seed=0)
+    walk_s = time.perf_counter() - start
+    poses = arm.sample_valid(np.random.default_rng(1), 2048)
+    start = time.perf_counter()
+    render_arm(arm, poses)
+    render_us = 1e6 * (time.perf_counter() - start) / len(poses)
+    rng = np.random.default_rng(2)
+    poses = arm.walk(arm.sample_valid(rng, 1)[0], rng.uniform(-0.2, 0.2, size=(steps, 2)))
+    start = time.perf_counter()
+    arm.walk(poses[0], rng.uniform(-0.2, 0.2, size=(steps, 2)))
+    kinematic_us = 1e6 * (time.perf_counter() - start) / steps
+    motor_rows = []
+    for substeps in (5, 20):
+        motors = _MotorArm(poses[0], substeps)
+        errors = []
+        start = time.perf_counter()
+        for target in poses[1:]:
+            motors.track(target)
+            errors.append(np.linalg.norm(end_effector(motors.pose()) - end_effector(target)))
+        motor_us = 1e6 * (time.perf_counter() - start) / (len(poses) - 1)
+        motor_rows += [
+            {"workload": f"pymunk motors, {substeps} sub-steps (us/step)", "value": motor_us},
+            {"workload": f"pymunk motors, {substeps} sub-steps (max error)", "value": max(errors)},
+        ]
+    return [
+        {"workload": f"arm walk of {num_transitions:,} transitions (s)", "value": walk_s},
+        {"workload": "PlanarArm kinematic step (us/step)", "value": kinematic_us},
+        *motor_rows,
+        {
+            "workload": "ArmReachEnv.step with rendering (steps/s)",
+            "value": _steps_per_second(ArmReachEnv(), steps),
+        },
+        {"workload": "render_arm, batch of 2048 (us/image)", "value": render_us},
+        {
+            "workload": "PointMazeEnv.step, same run (steps/s)",
+            "value": _steps_per_second(PointMazeEnv(HALLWAY), 10 * steps),
+        },
+    ]
+
+
 def save_rows(what: str, rows: list[dict[str, float | str]], seconds: float) -> Path:
     """Write ``results/bench/<what>.json``: the rows, the date, the cores and the versions."""
     record = {
@@ -232,10 +350,11 @@ def save_rows(what: str, rows: list[dict[str, float | str]], seconds: float) -> 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point."""
     parser = argparse.ArgumentParser(description="pclast_lite micro-benchmarks")
-    parser.add_argument("what", choices=["env", "cql", "threads", "exo"])
+    parser.add_argument("what", choices=["env", "cql", "threads", "exo", "arm"])
     parser.add_argument("--transitions", type=int, default=500_000)
     parser.add_argument("--updates", type=int, default=100)
     parser.add_argument("--repeats", type=int, default=20, help="units per threads measurement")
+    parser.add_argument("--steps", type=int, default=2000, help="arm steps per arm measurement")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     if args.what == "threads":
@@ -248,6 +367,10 @@ def main(argv: list[str] | None = None) -> int:
         rows = bench_exo()
         for row in rows:
             print(f"{row['workload']:40} {row['ms']:8.3f} ms")
+    elif args.what == "arm":
+        rows = bench_arm(args.transitions, args.steps)
+        for row in rows:
+            print(f"{row['workload']:50} {row['value']:12,.4g}")
     elif args.what == "cql":
         rows = bench_cql(args.updates)
         for row in rows:

@@ -60,9 +60,23 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
             "probe_steps": 500,
             "pairs": 10,
         },
+        "arm": {
+            "walk_transitions": 30_000,
+            "train_steps": 400,
+            "batch_size": 128,
+            "compare_steps": 30,
+            "probe_steps": 500,
+            "probe_states": 5000,
+            "cluster_states": 5000,
+            "pairs": 5,
+            "planner_rows": ("2-level + PCLaSt",),
+        },
     },
 }
 """The profiles: for each, the fields each stage's configuration sets away from its defaults."""
+
+ENCODER_NAMES = ("compact", "mixer", "pooled", "cnn")
+"""The accepted :attr:`ModelConfig.encoder` values."""
 
 PROFILES = tuple(PROFILE_SIZES)
 """The accepted values of ``PCLAST_PROFILE``."""
@@ -108,7 +122,8 @@ class ModelConfig(_Config):
     """Architecture and loss weights of φ, f_AC, ψ, δ and the probe (paper Appendix)."""
 
     encoder: str = "compact"
-    """``compact`` (linear first layer; fast on CPU) or ``mixer`` (the paper's MLP-Mixer)."""
+    """For the mazes' one-hot images ``compact`` (linear first layer; fast on CPU) or ``mixer``
+    (the paper's MLP-Mixer); for the arm's RGB images ``pooled`` or ``cnn``."""
 
     latent_dim: int = 256
     """Size of the latent state ŝ = φ(x)."""
@@ -144,8 +159,8 @@ class ModelConfig(_Config):
     """Width of the three hidden layers of δ."""
 
     def __post_init__(self) -> None:
-        if self.encoder not in ("compact", "mixer"):
-            raise ValueError(f"encoder must be 'compact' or 'mixer'; got {self.encoder!r}")
+        if self.encoder not in ENCODER_NAMES:
+            raise ValueError(f"encoder must be one of {ENCODER_NAMES}; got {self.encoder!r}")
         for name in ("latent_dim", "k_max", "k_embedding", "inverse_hidden", "action_bins"):
             _positive_int(name, getattr(self, name))
         for name in ("map_hidden", "map_dim", "d_m", "forward_hidden"):
@@ -708,6 +723,87 @@ class ExoConfig(_Config):
 
 
 @dataclass(frozen=True)
+class ArmConfig(_Config):
+    """Notebook 08's planar arm (the Sawyer-Reach column of paper Table 1)."""
+
+    walk_transitions: int = 500_000
+    """Length of the arm's random walk (the mazes' 500K, paper §4.1)."""
+
+    encoder: str = "pooled"
+    """φ's encoder of the RGB images: ``pooled`` or ``cnn`` (notebook 08 measures both)."""
+
+    train_steps: int = 2500
+    """Joint training steps of φ, f_AC, ψ, δ and the probe on the arm's walk."""
+
+    batch_size: int = 256
+    """Transitions per training step (each renders five batches of images)."""
+
+    compare_steps: int = 400
+    """Training steps of the encoder comparison (both encoders, same data and seed)."""
+
+    probe_steps: int = 3000
+    """Adam steps of the end-effector probe on frozen φ."""
+
+    probe_states: int = 30_000
+    """Walk states the probe is fitted (80 %) and tested (20 %) on."""
+
+    cluster_states: int = 50_000
+    """Walk states clustered for the figures and the purity measure."""
+
+    clusters: int = 16
+    """k of the figures' k-means on ψ."""
+
+    pairs: int = 50
+    """Start and goal poses of the planner evaluation (half the mazes' 100: each of the eight
+    planner runs renders and encodes an image per step)."""
+
+    planner_rows: tuple[str, ...] = (
+        "low-level + ACRO cost",
+        "low-level + PCLaSt",
+        "2-level + PCLaSt",
+        "5-level + PCLaSt",
+    )
+    """The planner rows of Table 1 run on the arm (names of ``planning.PLANNER_ROWS``)."""
+
+    obstacles: tuple[tuple[float, float, float, float], ...] = ()
+    """Boxes on the table (none in the Sawyer-Reach stand-in)."""
+
+    seed: int = 0
+    """Seed of the walk and of training."""
+
+    def __post_init__(self) -> None:
+        for name in ("walk_transitions", "train_steps", "batch_size", "compare_steps"):
+            _positive_int(name, getattr(self, name))
+        for name in ("probe_steps", "probe_states", "cluster_states", "clusters", "pairs"):
+            _positive_int(name, getattr(self, name))
+        _non_negative_int("seed", self.seed)
+        if not self.planner_rows:
+            raise ValueError("planner_rows must name at least one planner row")
+        if self.encoder not in ("pooled", "cnn"):
+            raise ValueError(
+                f"encoder must be 'pooled' or 'cnn' (RGB encoders); got {self.encoder!r}"
+            )
+
+    @property
+    def data(self) -> DataConfig:
+        """The walk's :class:`DataConfig`."""
+        return DataConfig(num_transitions=self.walk_transitions, seed=self.seed)
+
+    def train(self, seed: int | None = None, steps: int | None = None) -> TrainConfig:
+        """The :class:`TrainConfig` of the arm's model (``seed`` defaults to :attr:`seed`)."""
+        return TrainConfig(
+            steps=self.train_steps if steps is None else steps,
+            batch_size=self.batch_size,
+            seed=self.seed if seed is None else seed,
+        )
+
+    @property
+    def probe(self) -> ProbeConfig:
+        """The end-effector probe's :class:`ProbeConfig`."""
+        return ProbeConfig(steps=self.probe_steps, seed=self.seed)
+
+
+@dataclass(frozen=True)
 class Settings:
     """Every stage's configuration for one profile; build it with :meth:`for_profile`.
 
@@ -764,6 +860,9 @@ class Settings:
     exo: ExoConfig
     """Notebook 07's exogenous-noise experiment."""
 
+    arm: ArmConfig
+    """Notebook 08's planar arm."""
+
     @classmethod
     def for_profile(cls, profile: str | None = None) -> Settings:
         """The settings of ``profile`` (default: ``PCLAST_PROFILE``), from :data:`PROFILE_SIZES`."""
@@ -788,6 +887,7 @@ class Settings:
             cql=CQLConfig(**sizes["cql"]),
             rig=RIGConfig(**sizes["rig"]),
             exo=ExoConfig(**sizes["exo"]),
+            arm=ArmConfig(**sizes.get("arm", {})),
         )
 
     @property

@@ -85,6 +85,16 @@ class TransitionDataset:
         """Checksum of the arrays, as stored in the file."""
         return arrays_sha256([self.states, self.actions])
 
+    @property
+    def source(self) -> dict[str, Any]:
+        """What the walk was collected in, for cache keys: the maze's record."""
+        return {"maze": self.maze.to_dict()}
+
+    @property
+    def source_name(self) -> str:
+        """A short name for cache files: the maze's."""
+        return self.maze.name
+
     def visits(self) -> np.ndarray:
         """How often the walk visited each observation pixel, image layout ``(100, 100)``."""
         counts = np.bincount(position_to_index(self.states), minlength=GRID_SIZE * GRID_SIZE)

@@ -29,6 +29,8 @@ import numpy as np
 
 from pclast_lite.config import EvalConfig
 from pclast_lite.device import with_threads
+from pclast_lite.envs.arm import PlanarArm
+from pclast_lite.envs.arm_reach import ArmReachEnv
 from pclast_lite.envs.maze import Maze, get_maze
 from pclast_lite.envs.point_maze import SUCCESS_DISTANCE, PointMazeEnv
 from pclast_lite.geometry import GeodesicOracle
@@ -72,12 +74,16 @@ def oracle(maze: Maze) -> GeodesicOracle:
 class EvaluationSet:
     """Start/goal pairs of one maze with their optimal step counts and geodesic lengths."""
 
-    maze: Maze
+    maze: Maze | PlanarArm
+    """The maze (or the arm) of the pairs; each episode's environment is built from it."""
     starts: np.ndarray
     goals: np.ndarray
     optimal_steps: np.ndarray
     optimal_length: np.ndarray
     budgets: np.ndarray
+    poses: tuple[np.ndarray, np.ndarray] | None = None
+    """The arm's start and goal poses ``(n, 3)``, which its episodes reset to (``starts`` and
+    ``goals`` are then their end-effector positions); ``None`` for the mazes."""
 
 
 def evaluation_set(maze: Maze | str, config: EvalConfig) -> EvaluationSet:
@@ -119,8 +125,8 @@ class Episode:
         return float(np.linalg.norm(np.diff(self.positions, axis=0), axis=1).sum())
 
 
-EnvFactory = Callable[[Maze, int], PointMazeEnv]
-"""Builds the environment of one episode from the maze and the step budget."""
+EnvFactory = Callable[[Maze | PlanarArm, int], PointMazeEnv | ArmReachEnv]
+"""Builds the environment of one episode from the maze (or arm) and the step budget."""
 
 
 def run_episode(
@@ -239,7 +245,8 @@ def evaluate(
             f"agent must have reset(goal_image) and act(observation); got {type(agent).__name__}"
         )
     start = time.perf_counter()
-    triples = zip(pairs.starts, pairs.goals, pairs.budgets, strict=True)
+    starts, goals = (pairs.starts, pairs.goals) if pairs.poses is None else pairs.poses
+    triples = zip(starts, goals, pairs.budgets, strict=True)
     episodes = [
         run_episode(agent, pairs.maze, s, g, b, make_env)
         for s, g, b in progress(triples, total=len(pairs.starts), desc="episodes")

@@ -11,8 +11,10 @@
 :class:`PclastModel` holds all five for one maze, with NumPy conveniences for analysis;
 :mod:`pclast_lite.training` trains and caches it.
 
-Two encoders: :class:`CompactEncoder` (the default; a linear first layer that, on one-hot
-images, is an embedding lookup) and :class:`MixerEncoder` (the paper's 2-layer MLP-Mixer).
+Two encoders for the mazes' one-hot images: :class:`CompactEncoder` (the default; a linear
+first layer that, on one-hot images, is an embedding lookup) and :class:`MixerEncoder` (the
+paper's 2-layer MLP-Mixer); two for the arm's RGB images: :class:`PooledEncoder` (the compact
+encoder's idea on pooled colour images) and :class:`ConvEncoder` (a small CNN).
 """
 
 from __future__ import annotations
@@ -89,6 +91,84 @@ class CompactEncoder(nn.Module):
             rows = F.embedding(cell, table)
             hidden = hidden + (rows.sum(dim=1) if index.ndim == 2 else rows)
         return self.rest(hidden)
+
+
+RGB_POOL_FACTORS = (4, 12)
+"""Average-pooling factors of :class:`PooledEncoder`: grids of 21² and 7² cells of 84²."""
+
+
+class PooledEncoder(nn.Module):
+    """φ for RGB images ``(B, 3, 84, 84)``: average-pooled to 21² and 7² cells per channel, one
+    linear map per grid, summed, LeakyReLU, ``Linear(hidden, latent)``.
+
+    :class:`CompactEncoder`'s multi-resolution first layer for colour images: the coarse grid
+    shares weights between neighbouring cells, the fine one resolves a 4-pixel cell. The input
+    is centred on ``mean_image`` (:meth:`PclastModel.centre_inputs` sets it from the data):
+    uncentred, the constant table dominates every first-layer unit, and f_AC's error stayed at
+    chance in our trial runs; notebook 08's "try this" repeats the experiment.
+    """
+
+    def __init__(self, latent_dim: int = 256, hidden_dim: int = 256, side: int = 84) -> None:
+        super().__init__()
+        fine, coarse = RGB_POOL_FACTORS
+        if side % coarse or coarse % fine:
+            raise ValueError(f"the image side {side} must be divisible by {RGB_POOL_FACTORS}")
+        self.maps = nn.ModuleList(
+            nn.Linear(3 * (side // f) ** 2, hidden_dim, bias=i == 0)
+            for i, f in enumerate(RGB_POOL_FACTORS)
+        )
+        self.rest = nn.Sequential(nn.LeakyReLU(), nn.Linear(hidden_dim, latent_dim))
+        self.register_buffer("mean_image", torch.zeros(3, side, side))
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        """Encode ``uint8`` images ``(B, 3, 84, 84)`` into latents ``(B, latent)``."""
+        # Pooling is linear, so the image is pooled first and centred after, on the small grid;
+        # the coarse grid is the fine one pooled again (an average of aligned block averages).
+        fine, coarse = RGB_POOL_FACTORS
+        mean = F.avg_pool2d(self.mean_image[None], fine)
+        cells = (F.avg_pool2d(images.float(), fine) - mean) / 255.0
+        hidden = self.maps[0](cells.flatten(1))
+        hidden = hidden + self.maps[1](F.avg_pool2d(cells, coarse // fine).flatten(1))
+        return self.rest(hidden)
+
+
+class ConvEncoder(nn.Module):
+    """φ for RGB images ``(B, 3, 84, 84)``: two strided convolutions (16 × 8², stride 4; 32 × 4²,
+    stride 2) with ReLU, then ``Linear(2592, hidden)``, LeakyReLU, ``Linear(hidden, latent)``;
+    the input is centred on ``mean_image`` as in :class:`PooledEncoder`."""
+
+    def __init__(self, latent_dim: int = 256, hidden_dim: int = 256, side: int = 84) -> None:
+        super().__init__()
+        self.conv = nn.Sequential(
+            nn.Conv2d(3, 16, 8, stride=4), nn.ReLU(), nn.Conv2d(16, 32, 4, stride=2), nn.ReLU()
+        )
+        out = ((side - 8) // 4 + 1 - 4) // 2 + 1
+        self.head = nn.Sequential(
+            nn.Flatten(),
+            nn.Linear(32 * out * out, hidden_dim),
+            nn.LeakyReLU(),
+            nn.Linear(hidden_dim, latent_dim),
+        )
+        self.register_buffer("mean_image", torch.zeros(3, side, side))
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        """Encode ``uint8`` images ``(B, 3, 84, 84)`` into latents ``(B, latent)``."""
+        x = images.float().sub_(self.mean_image).div_(255.0)
+        return self.head(self.conv(x))
+
+
+RGB_ENCODERS = ("pooled", "cnn")
+"""The encoders of RGB images (the arm's)."""
+
+RGB_SIDE = 84
+"""Side of the RGB images the RGB encoders read (the arm's observation)."""
+
+ENCODERS: dict[str, type[nn.Module]] = {
+    "compact": CompactEncoder,
+    "pooled": PooledEncoder,
+    "cnn": ConvEncoder,
+}
+"""The encoders by :attr:`ModelConfig.encoder` name, besides ``mixer`` (the paper's)."""
 
 
 class _MixerBlock(nn.Module):
@@ -239,10 +319,10 @@ class PclastModel(nn.Module):
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
         self.config = config
-        if config.encoder == "compact":
-            self.encoder: nn.Module = CompactEncoder(config.latent_dim)
+        if config.encoder == "mixer":
+            self.encoder: nn.Module = MixerEncoder(config.latent_dim)
         else:
-            self.encoder = MixerEncoder(config.latent_dim)
+            self.encoder = ENCODERS[config.encoder](config.latent_dim)
         self.inverse = InverseModel(
             config.latent_dim,
             config.k_max,
@@ -253,6 +333,14 @@ class PclastModel(nn.Module):
         self.map = PclastMap(config.latent_dim, config.map_hidden, config.map_dim)
         self.forward_model = ForwardModel(config.latent_dim, config.forward_hidden)
         self.probe = Probe(config.latent_dim)
+
+    @property
+    def observation_shape(self) -> tuple[int, int, int]:
+        """The image shape φ reads: ``(1, 100, 100)`` for the mazes' encoders, ``(3, 84, 84)``
+        for the arm's RGB encoders."""
+        if self.config.encoder in RGB_ENCODERS:
+            return (3, RGB_SIDE, RGB_SIDE)
+        return (1, GRID_SIZE, GRID_SIZE)
 
     def encode_batch(self, states: np.ndarray) -> torch.Tensor:
         """φ of the one-hot observations of positions ``(B, 2)``, as a tensor (with gradients)."""
@@ -271,6 +359,27 @@ class PclastModel(nn.Module):
         np.put_along_axis(images, index, 1, axis=1)
         images = images.reshape(-1, 1, GRID_SIZE, GRID_SIZE)
         return self.encoder(torch.as_tensor(images, device=DEVICE))
+
+    @torch.no_grad()
+    def centre_inputs(self, dataset: Any, rng: np.random.Generator, count: int = 2048) -> None:
+        """Set an RGB encoder's ``mean_image`` to the mean of ``count`` random observations of
+        the walk (an input statistic, like an observation normaliser; not trained)."""
+        if not hasattr(self.encoder, "mean_image"):
+            return
+        index = rng.integers(0, len(dataset.states), size=count)
+        images = torch.as_tensor(dataset.observations(index), device=DEVICE).float()
+        self.encoder.mean_image.copy_(images.mean(dim=0))
+
+    def encode_at(self, dataset: Any, t: np.ndarray) -> torch.Tensor:
+        """φ of a dataset's observations at times ``t``, as a tensor with gradients: lit pixels
+        for a one-hot-aware encoder on a maze walk, rendered images otherwise (the arm's)."""
+        if isinstance(self.encoder, CompactEncoder):
+            return self.encode_index(dataset.observation_index(t))
+        return self.encoder(torch.as_tensor(dataset.observations(t), device=DEVICE))
+
+    def encode_dataset(self, dataset: Any, t: np.ndarray) -> np.ndarray:
+        """φ of a dataset's observations at times ``t``: latents ``(len(t), latent_dim)``."""
+        return self._batched(lambda i: self.encode_at(dataset, i), np.asarray(t), batch=1024)
 
     def encode_observations(self, index: np.ndarray) -> np.ndarray:
         """φ of images given by their lit pixels ``(n, m)``: latents ``(n, latent_dim)``."""

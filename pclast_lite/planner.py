@@ -92,10 +92,9 @@ class Planner:
     @torch.no_grad()
     def _encode(self, image: np.ndarray) -> torch.Tensor:
         image = np.asarray(image)
-        if image.shape != (1, 100, 100):
-            raise ValueError(
-                f"observations must be images of shape (1, 100, 100); got {image.shape}"
-            )
+        shape = self.model.observation_shape
+        if image.shape != shape:
+            raise ValueError(f"observations must be images of shape {shape}; got {image.shape}")
         return self.model.encoder(torch.as_tensor(image[None]))[0]
 
     @torch.no_grad()
@@ -103,7 +102,8 @@ class Planner:
         return self.model.map(latent[None])[0].double().numpy()
 
     def reset(self, goal_image: np.ndarray) -> None:
-        """Start an episode towards the goal observation ``(1, 100, 100)``."""
+        """Start an episode towards the goal observation (an image of the model's
+        ``observation_shape``: ``(1, 100, 100)`` on a maze, ``(3, 84, 84)`` on the arm)."""
         self._goal_latent = self._encode(goal_image)
         self._goal_mapped = self._mapped(self._goal_latent)
         self._goal_mapped_tensor = torch.as_tensor(self._goal_mapped[None]).float()
@@ -112,7 +112,7 @@ class Planner:
         self._plan = None
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        """The action ``(2,)`` for the current observation image ``(1, 100, 100)``."""
+        """The action ``(2,)`` for the current observation image."""
         if self._goal_latent is None or self._goal_mapped is None:
             raise RuntimeError("call reset(goal_image) before act()")
         begin = time.perf_counter()

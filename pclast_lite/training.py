@@ -90,8 +90,8 @@ def inverse_objective(
     ``t`` and ``k ~ U(1, K_max)`` come from :func:`sample_batch`. Returns the loss, ŝ_t = φ(x_t)
     (with its gradient, so the caller can detach it for the other losses) and the log.
     """
-    s_t = model.encode_index(dataset.observation_index(t))
-    s_tk = model.encode_index(dataset.observation_index(t + k))
+    s_t = model.encode_at(dataset, t)
+    s_tk = model.encode_at(dataset, t + k)
     a_t = torch.as_tensor(dataset.actions[t], dtype=torch.float32, device=DEVICE)
     k_t = torch.as_tensor(k, device=DEVICE)
     loss, log = inverse_loss(model.inverse, model.config, s_t, s_tk, k_t, a_t)
@@ -147,8 +147,8 @@ def map_objective(
     L_ψ never reaches φ (paper §3.3: a contrastive φ could pick up exogenous noise).
     """
     with torch.no_grad():
-        s_pos = model.encode_index(dataset.observation_index(t + d))
-        s_neg = model.encode_index(dataset.observation_index(r))
+        s_pos = model.encode_at(dataset, t + d)
+        s_neg = model.encode_at(dataset, r)
     return contrastive_loss(model.map, anchor, s_pos, s_neg)
 
 
@@ -225,7 +225,7 @@ def training_step(
     anchor = s_t.detach()
     ctr, log_map = map_objective(model, dataset, anchor, batch.t, batch.d, batch.r)
     with torch.no_grad():
-        s_next = model.encode_index(dataset.observation_index(batch.t + 1))
+        s_next = model.encode_at(dataset, batch.t + 1)
     a_t = torch.as_tensor(dataset.actions[batch.t], dtype=torch.float32, device=DEVICE)
     fwd, log_fwd = forward_loss(model.forward_model, anchor, a_t, s_next)
     true = torch.as_tensor(dataset.states[batch.t], dtype=torch.float32, device=DEVICE)
@@ -250,6 +250,7 @@ def train(
     """Train all networks jointly on ``dataset`` with Adam (paper Appendix)."""
     rng = seed_everything(train_config.seed)
     model = PclastModel(model_config).to(DEVICE)
+    model.centre_inputs(dataset, rng)
     model.train()
     optimizer = torch.optim.Adam(model.parameters(), lr=train_config.lr, fused=True)
     log: list[dict[str, float]] = []
@@ -363,14 +364,14 @@ def get_trained(
 ) -> TrainResult:
     """Load the cached model trained on ``dataset`` (any walk, the exogenous-noise ones
     included) with these configs, or train and cache it; the key covers the dataset's checksum."""
-    maze = dataset.maze
     expect = {
-        "maze": maze.to_dict(),
+        **dataset.source,
         "dataset_sha256": dataset.sha256,
         "model_config": model_config.to_dict(),
         "train_config": train_config.to_dict(),
     }
-    path = (root or cache_dir()) / "models" / f"{maze.name}-{json_sha256(expect)[:16]}.pt"
+    name = dataset.source_name
+    path = (root or cache_dir()) / "models" / f"{name}-{json_sha256(expect)[:16]}.pt"
 
     def build() -> TrainResult:
         result = train(dataset, model_config, train_config)

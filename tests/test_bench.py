@@ -100,3 +100,34 @@ def test_bench_exo_times_rendering_it_reports(monkeypatch, capsys, tmp_path):
     assert main(["exo"]) == 0
     record = json.loads((tmp_path / "results" / "bench" / "exo.json").read_text())
     assert [r["workload"] for r in record["rows"]] == [r["workload"] for r in rows]
+
+
+def test_bench_arm_times_the_walk_it_reports(monkeypatch, capsys, tmp_path):
+    monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
+    real_collect = bench.collect_arm
+
+    def slow_collect(*args, **kwargs):
+        time.sleep(0.05)
+        return real_collect(*args, **kwargs)
+
+    monkeypatch.setattr(bench, "collect_arm", slow_collect)
+    rows = bench.bench_arm(num_transitions=500, steps=200)
+    assert [r["workload"] for r in rows] == [
+        "arm walk of 500 transitions (s)",
+        "PlanarArm kinematic step (us/step)",
+        "pymunk motors, 5 sub-steps (us/step)",
+        "pymunk motors, 5 sub-steps (max error)",
+        "pymunk motors, 20 sub-steps (us/step)",
+        "pymunk motors, 20 sub-steps (max error)",
+        "ArmReachEnv.step with rendering (steps/s)",
+        "render_arm, batch of 2048 (us/image)",
+        "PointMazeEnv.step, same run (steps/s)",
+    ]
+    assert rows[0]["value"] >= 0.05
+    assert all(r["value"] > 0 for r in rows)
+    # more sub-steps track the kinematic poses more closely, at a higher cost
+    assert rows[5]["value"] < rows[3]["value"] and rows[4]["value"] > rows[2]["value"]
+    assert main(["arm", "--transitions", "500", "--steps", "100"]) == 0
+    assert "ArmReachEnv.step" in capsys.readouterr().out
+    record = json.loads((tmp_path / "results" / "bench" / "arm.json").read_text())
+    assert [r["workload"] for r in record["rows"]] == [r["workload"] for r in rows]

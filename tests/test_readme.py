@@ -144,3 +144,18 @@ def test_readme_exo_table_quotes_notebook_07():
             for q in ("medium", "medium-expert", "expert")
         ]
         assert cql == " / ".join(f"{s:.0f}" for s in scores), name
+
+
+def test_readme_arm_section_quotes_notebook_08():
+    record = _results("08_robot_arm")
+    metrics = record["metrics"]
+    section = _section("### The robot arm (notebook 08)")
+    planner = metrics["planner"]
+    for row in record["config"]["arm"]["planner_rows"]:
+        cells = _row(section, row)
+        for cell, config in zip(cells, ("paper", "default"), strict=True):
+            summary = planner[f"{config}/{row}"]
+            assert cell == f"{summary['success_rate']:.0f} % / {summary['spl']:.2f}", (row, config)
+    assert f"{metrics['probe']['rmse_percent_of_width']:.1f} % of the width" in section
+    random_cells = _row(section, "random actions")
+    assert random_cells[0].startswith(f"{planner['random actions']['success_rate']:.0f} %")

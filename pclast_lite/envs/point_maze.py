@@ -52,6 +52,37 @@ def _as_level(info: Any, n: int) -> np.ndarray:
     return np.array([int(i.get("dense_level_before", 0)) for i in info], dtype=np.int64)
 
 
+def goal_reward(achieved_goal: Any, desired_goal: Any, info: Any, reward_type: str) -> np.ndarray:
+    """The sparse or dense reward (module docstring) for goals ``(..., 2)``, vectorised.
+
+    For the dense variant the "first time" rule needs ``info["dense_level_before"]`` (a step
+    puts it there); without it no band counts as paid, which is the right value only for the
+    first visit, so use the sparse variant with hindsight relabelling.
+    """
+    achieved = np.asarray(achieved_goal, dtype=np.float64)
+    desired = np.asarray(desired_goal, dtype=np.float64)
+    distance = np.linalg.norm(achieved - desired, axis=-1)
+    reward = (distance < SUCCESS_DISTANCE).astype(np.float64)
+    if reward_type == "dense":
+        flat = distance.reshape(-1)
+        level = _as_level(info, flat.size)
+        dense = np.where(flat < SUCCESS_DISTANCE, 1.0, 0.0)
+        (inner, inner_r), (outer, outer_r) = DENSE_BANDS
+        pays_inner = (flat >= SUCCESS_DISTANCE) & (flat < inner) & (level < 2)
+        pays_outer = (flat >= inner) & (flat < outer) & (level < 1)
+        dense = np.where(pays_inner, inner_r, np.where(pays_outer, outer_r, dense))
+        reward = dense.reshape(distance.shape)
+    return reward
+
+
+def dense_level(level: int, distance: float) -> int:
+    """The count of dense bands paid after a step that ends ``distance`` from the goal."""
+    for band, (threshold, _) in zip((2, 1), DENSE_BANDS, strict=False):
+        if distance < threshold:
+            level = max(level, band)
+    return level
+
+
 class PointMazeEnv(gym.Env):
     """A point mass in a maze that must reach a goal; see the module docstring for the rules."""
 
@@ -158,35 +189,16 @@ class PointMazeEnv(gym.Env):
         info = {"dense_level_before": self._dense_level}
         reward = float(self.compute_reward(self._position, self._goal, info))
         distance = float(np.linalg.norm(self._position - self._goal))
-        for level, (threshold, _) in zip((2, 1), DENSE_BANDS, strict=False):
-            if distance < threshold:
-                self._dense_level = max(self._dense_level, level)
+        self._dense_level = dense_level(self._dense_level, distance)
         terminated = distance < SUCCESS_DISTANCE
         truncated = self._steps >= self.max_episode_steps and not terminated
         info.update(distance=distance, is_success=terminated)
         return self._observe(), reward, terminated, truncated, info
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray:
-        """Vectorised reward for goals ``(..., 2)``, as stable-baselines3's HER calls it.
-
-        For the dense variant the "first time" rule needs ``info["dense_level_before"]`` (the step
-        puts it there); without it no band counts as paid, which is the right value only for the
-        first visit, so use the sparse variant with hindsight relabelling.
-        """
-        achieved = np.asarray(achieved_goal, dtype=np.float64)
-        desired = np.asarray(desired_goal, dtype=np.float64)
-        distance = np.linalg.norm(achieved - desired, axis=-1)
-        reward = (distance < SUCCESS_DISTANCE).astype(np.float64)
-        if self.reward_type == "dense":
-            flat = distance.reshape(-1)
-            level = _as_level(info, flat.size)
-            dense = np.where(flat < SUCCESS_DISTANCE, 1.0, 0.0)
-            (inner, inner_r), (outer, outer_r) = DENSE_BANDS
-            pays_inner = (flat >= SUCCESS_DISTANCE) & (flat < inner) & (level < 2)
-            pays_outer = (flat >= inner) & (flat < outer) & (level < 1)
-            dense = np.where(pays_inner, inner_r, np.where(pays_outer, outer_r, dense))
-            reward = dense.reshape(distance.shape)
-        return reward
+        """Vectorised reward for goals ``(..., 2)``, as stable-baselines3's HER calls it
+        (:func:`goal_reward` with this environment's reward type)."""
+        return goal_reward(achieved_goal, desired_goal, info, self.reward_type)
 
     def render(self) -> np.ndarray | None:
         """An ``RGB`` frame (400x400): walls black, agent blue, goal red with its success circle."""

@@ -1,0 +1,415 @@
+"""A planar robot arm on a table, seen from above: the Sawyer-Reach stand-in (paper §4.1, Table 1).
+
+The paper's fourth environment is Sawyer-Reach (Nair et al. 2018): an arm whose end-effector
+moves in the plane of a table, observed as an 84 × 84 RGB image, with 2-d actions that move the
+end-effector. Ours is a three-link planar arm with the same interface:
+
+* the table is the unit square; the base is fixed at :data:`BASE` on its near edge; the links
+  (:data:`LINK_LENGTHS`) are capsules of radius :data:`LINK_RADIUS` joined by revolute joints
+  with limits (:data:`JOINT_LIMITS`); the state is the joint angles ``q`` and the task is about
+  the end-effector ``e = FK(q)``;
+* an action ``a ∈ [-0.2, 0.2]²`` asks the end-effector to move by :data:`ACTION_SCALE` ``· a``;
+  the joints follow by damped least squares, ``Δq = Jᵀ (J Jᵀ + λ² I)⁻¹ Δe`` iterated to the
+  target and clamped to the limits. The move is checked along the way in :data:`SWEEP_CHECKS`
+  equal steps of ``q``: a pose whose end-effector leaves the table, whose joints leave the
+  square, or whose links touch each other or an obstacle ends the move at the last valid pose;
+* pymunk holds the links (kinematic bodies with segment shapes) and the optional obstacles
+  (static boxes) and answers the contact queries; tests re-check every pose with plain geometry.
+
+The joints follow kinematically, not by pymunk motors driving dynamic bodies, by measurement
+(``python -m pclast_lite.bench arm``, ``results/bench/arm.json``): motors that track the same
+poses cost several times as much per step and, with few physics sub-steps, miss them by a
+visible fraction of the success radius; the kinematic step lands on its target (to 1e-6) or on
+the last valid pose of the move.
+
+:func:`render_arm` draws batches of poses as ``uint8`` images ``(n, 3, 84, 84)``: grey table,
+dark obstacles, three coloured links, black joints and a yellow end-effector
+(the ``*_COLOUR`` constants).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pymunk
+
+from pclast_lite.envs.maze import MAX_ACTION, as_real_array
+
+IMAGE_SIZE = 84
+"""Side of the RGB observation in pixels, as Sawyer-Reach's."""
+
+BASE = (0.5, 0.0)
+"""The fixed base: the middle of the table's near edge."""
+
+LINK_LENGTHS = (0.42, 0.34, 0.26)
+"""Lengths of the three links, base outwards, in table units."""
+
+LINK_RADIUS = 0.022
+"""Half the width of a link (about two pixels of the image)."""
+
+JOINT_LIMITS = ((math.radians(5.0), math.radians(175.0)), (-2.6, 2.6), (-2.6, 2.6))
+"""``(low, high)`` of each joint angle in radians; the first is absolute, the others relative to
+the previous link. ±2.6 rad (149°) keeps adjacent links from folding onto each other."""
+
+FOLD_CLEAR = math.pi - math.asin((LINK_LENGTHS[2] + 2 * LINK_RADIUS) / LINK_LENGTHS[1])
+"""Below this elbow angle |q2| (2.03 rad) the last link cannot reach the first: the wrist is then
+farther than its length plus a link width from the first link (its distance to it is
+``L2 · sin |q2|`` past 90°). Contact queries run only beyond it, or with obstacles."""
+
+ACTION_SCALE = 0.5
+"""End-effector displacement per unit of action: ``a = 0.2`` asks for 0.1 of the table."""
+
+TABLE_MARGIN = 0.03
+"""The end-effector stays in ``[margin, 1 - margin]²``."""
+
+DAMPING = 0.05
+"""λ of the damped least squares step."""
+
+IK_ITERATIONS = 12
+"""Most damped least squares iterations per step."""
+
+IK_TOLERANCE = 1e-6
+"""The iterations stop when the end-effector is this close to its target."""
+
+SWEEP_CHECKS = 4
+"""Poses checked along each move, so that no link jumps through another or an obstacle."""
+
+_OBSTACLE_CATEGORY = 1 << 8
+
+
+def _check_obstacles(obstacles: Any) -> tuple[tuple[float, float, float, float], ...]:
+    boxes = []
+    for box in obstacles:
+        values = tuple(float(v) for v in box)
+        if len(values) != 4 or not all(math.isfinite(v) for v in values):
+            raise ValueError(f"an obstacle is (x_min, y_min, x_max, y_max); got {box!r}")
+        x0, y0, x1, y1 = values
+        if not (0.0 <= x0 < x1 <= 1.0 and 0.0 <= y0 < y1 <= 1.0):
+            raise ValueError(
+                f"obstacle {box!r} must satisfy 0 <= x_min < x_max <= 1 and 0 <= y_min < y_max <= 1"
+            )
+        boxes.append(values)
+    return tuple(boxes)
+
+
+def forward_kinematics(q: np.ndarray) -> np.ndarray:
+    """Joint positions ``(..., 4, 2)`` of poses ``q`` ``(..., 3)``: base, elbow, wrist, tip."""
+    q = np.asarray(q, dtype=np.float64)
+    heading = np.cumsum(q, axis=-1)
+    lengths = np.asarray(LINK_LENGTHS)
+    steps = np.stack([np.cos(heading), np.sin(heading)], axis=-1) * lengths[:, None]
+    base = np.broadcast_to(np.asarray(BASE), (*q.shape[:-1], 1, 2))
+    return np.concatenate([base, base + np.cumsum(steps, axis=-2)], axis=-2)
+
+
+def end_effector(q: np.ndarray) -> np.ndarray:
+    """End-effector positions ``(..., 2)`` of poses ``(..., 3)``."""
+    return forward_kinematics(q)[..., -1, :]
+
+
+@dataclass(frozen=True)
+class PlanarArm:
+    """The arm's geometry, kinematics and contact checks; ``obstacles`` are boxes on the table."""
+
+    obstacles: tuple[tuple[float, float, float, float], ...] = ()
+    """Axis-aligned boxes ``(x_min, y_min, x_max, y_max)`` the links may not touch."""
+
+    _space: pymunk.Space = field(init=False, repr=False, compare=False, hash=False)
+    _links: tuple[pymunk.Segment, ...] = field(init=False, repr=False, compare=False, hash=False)
+    background: np.ndarray = field(init=False, repr=False, compare=False, hash=False)
+    """The empty table, padded for :func:`render_arm` (flat ``uint8``)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "obstacles", _check_obstacles(self.obstacles))
+        space = pymunk.Space()
+        links = []
+        for i, length in enumerate(LINK_LENGTHS):
+            body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            shape = pymunk.Segment(body, (0.0, 0.0), (length, 0.0), LINK_RADIUS)
+            # A link meets its neighbours at the joints by design; it may touch neither the
+            # links beyond them nor an obstacle.
+            others = [j for j in range(len(LINK_LENGTHS)) if abs(i - j) > 1]
+            mask = _OBSTACLE_CATEGORY | sum(1 << j for j in others)
+            shape.filter = pymunk.ShapeFilter(categories=1 << i, mask=mask)
+            space.add(body, shape)
+            links.append(shape)
+        for x0, y0, x1, y1 in self.obstacles:
+            box = pymunk.Poly.create_box_bb(space.static_body, pymunk.BB(x0, y0, x1, y1))
+            box.filter = pymunk.ShapeFilter(categories=_OBSTACLE_CATEGORY)
+            space.add(box)
+        object.__setattr__(self, "_space", space)
+        object.__setattr__(self, "_links", tuple(links))
+        padded = np.zeros((3, _SIDE, _SIDE), dtype=np.uint8)
+        padded[:, _PAD:-_PAD, _PAD:-_PAD] = table_image(self)
+        object.__setattr__(self, "background", padded.reshape(-1))
+
+    @property
+    def fingerprint(self) -> str:
+        """A short text that identifies the geometry and controller (cache keys use it)."""
+        parts = [
+            *(f"{v:g}" for v in (*BASE, *LINK_LENGTHS, LINK_RADIUS, ACTION_SCALE, TABLE_MARGIN)),
+            *(f"{lo:.4f}:{hi:.4f}" for lo, hi in JOINT_LIMITS),
+            f"dls{DAMPING:g}x{IK_ITERATIONS}s{SWEEP_CHECKS}",
+            *(",".join(f"{v:g}" for v in box) for box in self.obstacles),
+        ]
+        return "arm-" + "-".join(parts)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready record of the arm (its obstacles and the geometry's fingerprint)."""
+        return {"obstacles": [list(box) for box in self.obstacles], "fingerprint": self.fingerprint}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> PlanarArm:
+        """The arm of a :meth:`to_dict` record; a record of other geometry is a ``ValueError``."""
+        arm = cls(tuple(tuple(box) for box in data["obstacles"]))
+        if data.get("fingerprint") != arm.fingerprint:
+            raise ValueError(
+                f"the record describes arm {data.get('fingerprint')!r}, but this pclast_lite "
+                f"builds {arm.fingerprint!r}: it comes from another version of the arm"
+            )
+        return arm
+
+    def within_limits(self, q: np.ndarray) -> np.ndarray:
+        """Whether each pose ``(..., 3)`` respects the joint limits."""
+        q = np.asarray(q, dtype=np.float64)
+        low, high = np.array(JOINT_LIMITS).T
+        return np.all((q >= low) & (q <= high), axis=-1)
+
+    def _valid(self, q: tuple[float, float, float]) -> bool:
+        x, y = BASE
+        heading = 0.0
+        for angle, length in zip(q, LINK_LENGTHS, strict=True):
+            heading += angle
+            x += length * math.cos(heading)
+            y += length * math.sin(heading)
+            if not (0.0 <= x <= 1.0 and 0.0 <= y <= 1.0):
+                return False
+        if not (
+            TABLE_MARGIN <= x <= 1.0 - TABLE_MARGIN and TABLE_MARGIN <= y <= 1.0 - TABLE_MARGIN
+        ):
+            return False
+        if not self.obstacles and abs(q[1]) < FOLD_CLEAR:
+            return True
+        space = self._space
+        x, y = BASE
+        heading = 0.0
+        for angle, length, shape in zip(q, LINK_LENGTHS, self._links, strict=True):
+            heading += angle
+            body = shape.body
+            body.position = (x, y)
+            body.angle = heading
+            space.reindex_shapes_for_body(body)
+            x += length * math.cos(heading)
+            y += length * math.sin(heading)
+        # Without obstacles only the first link can touch a non-neighbour (the last link).
+        for shape in self._links if self.obstacles else self._links[:1]:
+            if space.shape_query(shape):
+                return False
+        return True
+
+    def is_valid(self, q: Any) -> bool:
+        """Whether pose ``q`` ``(3,)`` is allowed: limits, table, no contact."""
+        q = as_real_array(q, (3,), "pose (q1, q2, q3)")
+        return bool(self.within_limits(q)) and self._valid(tuple(q.tolist()))
+
+    def sample_valid(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` poses ``(n, 3)`` drawn uniformly within the limits among the valid ones."""
+        low, high = np.array(JOINT_LIMITS).T
+        out = np.empty((n, 3))
+        filled = 0
+        # Most of the joint box is valid; a hundred draws per pose is far beyond what it takes.
+        for _ in range(100 * n + 1000):
+            if filled == n:
+                return out
+            candidate = rng.uniform(low, high)
+            if self._valid(tuple(candidate.tolist())):
+                out[filled] = candidate
+                filled += 1
+        raise RuntimeError(
+            "could not sample valid arm poses; are the obstacles covering the table?"
+        )
+
+    def _solve(self, q: list[float], tx: float, ty: float) -> list[float]:
+        l1, l2, l3 = LINK_LENGTHS
+        limits = JOINT_LIMITS
+        damping = DAMPING * DAMPING
+        for _ in range(IK_ITERATIONS):
+            h1 = q[0]
+            h2 = h1 + q[1]
+            h3 = h2 + q[2]
+            c1, s1, c2, s2, c3, s3 = (
+                math.cos(h1),
+                math.sin(h1),
+                math.cos(h2),
+                math.sin(h2),
+                math.cos(h3),
+                math.sin(h3),
+            )
+            ex = BASE[0] + l1 * c1 + l2 * c2 + l3 * c3
+            ey = BASE[1] + l1 * s1 + l2 * s2 + l3 * s3
+            dx, dy = tx - ex, ty - ey
+            if dx * dx + dy * dy < IK_TOLERANCE * IK_TOLERANCE:
+                break
+            # Columns of the Jacobian d e / d q_j: the links from joint j outwards.
+            jx3, jy3 = -l3 * s3, l3 * c3
+            jx2, jy2 = jx3 - l2 * s2, jy3 + l2 * c2
+            jx1, jy1 = jx2 - l1 * s1, jy2 + l1 * c1
+            a = jx1 * jx1 + jx2 * jx2 + jx3 * jx3 + damping
+            b = jx1 * jy1 + jx2 * jy2 + jx3 * jy3
+            d = jy1 * jy1 + jy2 * jy2 + jy3 * jy3 + damping
+            det = a * d - b * b
+            ux = (d * dx - b * dy) / det
+            uy = (a * dy - b * dx) / det
+            q = [
+                min(max(q[0] + jx1 * ux + jy1 * uy, limits[0][0]), limits[0][1]),
+                min(max(q[1] + jx2 * ux + jy2 * uy, limits[1][0]), limits[1][1]),
+                min(max(q[2] + jx3 * ux + jy3 * uy, limits[2][0]), limits[2][1]),
+            ]
+        return q
+
+    def _step(self, q: list[float], ax: float, ay: float) -> list[float]:
+        ex, ey = BASE
+        heading = 0.0
+        for angle, length in zip(q, LINK_LENGTHS, strict=True):
+            heading += angle
+            ex += length * math.cos(heading)
+            ey += length * math.sin(heading)
+        low, high = TABLE_MARGIN, 1.0 - TABLE_MARGIN
+        tx = min(max(ex + ACTION_SCALE * ax, low), high)
+        ty = min(max(ey + ACTION_SCALE * ay, low), high)
+        target = self._solve(list(q), tx, ty)
+        last = q
+        for i in range(1, SWEEP_CHECKS + 1):
+            f = i / SWEEP_CHECKS
+            # The last pose is the target itself: q + 1.0 * (target - q) may round past a limit.
+            pose = (
+                target if i == SWEEP_CHECKS else [q[j] + f * (target[j] - q[j]) for j in range(3)]
+            )
+            if not self._valid(tuple(pose)):
+                return last
+            last = pose
+        return last
+
+    def step(self, q: Any, action: Any) -> np.ndarray:
+        """The pose after ``action`` ``(2,)``, in ``[-0.2, 0.2]²``, from valid pose ``q``."""
+        q = as_real_array(q, (3,), "pose (q1, q2, q3)")
+        a = as_real_array(action, (2,), "action (dx, dy)")
+        if np.any(np.abs(a) > MAX_ACTION):
+            raise ValueError(
+                f"action {tuple(a.tolist())} must lie in [-{MAX_ACTION}, {MAX_ACTION}]²"
+            )
+        if not self.is_valid(q):
+            raise ValueError(f"pose {tuple(q.tolist())} is not a valid pose of the arm")
+        return np.array(self._step(q.tolist(), float(a[0]), float(a[1])))
+
+    def walk(self, start: Any, actions: np.ndarray) -> np.ndarray:
+        """Roll out ``actions`` ``(n, 2)`` from valid pose ``start``; the ``n + 1`` poses."""
+        actions = np.asarray(actions, dtype=np.float64)
+        if actions.ndim != 2 or actions.shape[1] != 2:
+            raise ValueError(f"actions must have shape (n, 2); got {actions.shape}")
+        if np.any(np.abs(actions) > MAX_ACTION) or not np.all(np.isfinite(actions)):
+            raise ValueError(f"actions must be finite and within [-{MAX_ACTION}, {MAX_ACTION}]")
+        start = as_real_array(start, (3,), "start pose")
+        if not self.is_valid(start):
+            raise ValueError(f"start pose {tuple(start.tolist())} is not a valid pose of the arm")
+        poses = np.empty((len(actions) + 1, 3))
+        poses[0] = start
+        q = start.tolist()
+        step = self._step
+        for i, (ax, ay) in enumerate(actions.tolist(), start=1):
+            q = step(q, ax, ay)
+            poses[i] = q
+        return poses
+
+
+def _disc(radius_px: float) -> tuple[np.ndarray, np.ndarray]:
+    r = math.ceil(radius_px)
+    dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
+    keep = dx * dx + dy * dy <= radius_px * radius_px
+    return dy[keep], dx[keep]
+
+
+TABLE_COLOUR = (205, 205, 200)
+OBSTACLE_COLOUR = (60, 60, 60)
+LINK_COLOURS = ((214, 96, 77), (92, 160, 90), (70, 120, 200))
+"""Red, green and blue links, base outwards."""
+JOINT_COLOUR = (20, 20, 20)
+EFFECTOR_COLOUR = (250, 210, 40)
+
+EFFECTOR_RADIUS = 0.03
+"""Radius of the end-effector's disc in the image (the success radius)."""
+
+_PAD = 3
+_SIDE = IMAGE_SIZE + 2 * _PAD
+_PLANE = _SIDE * _SIDE
+
+
+def _disc(radius_px: float) -> np.ndarray:
+    """Offsets, in the padded canvas's flat layout, of the pixels of a disc."""
+    r = math.ceil(radius_px)
+    dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
+    keep = dx * dx + dy * dy <= radius_px * radius_px
+    if r > _PAD:
+        raise ValueError(f"a disc of radius {radius_px:.1f} px does not fit the {_PAD}-px padding")
+    return (dy[keep] * _SIDE + dx[keep]).astype(np.int64)
+
+
+_LINK_DISC = _disc(LINK_RADIUS * IMAGE_SIZE)
+_JOINT_DISC = _disc(0.6 * LINK_RADIUS * IMAGE_SIZE)
+_EFFECTOR_DISC = _disc(EFFECTOR_RADIUS * IMAGE_SIZE)
+_LINK_SAMPLES = tuple(
+    np.linspace(0.0, 1.0, max(2, math.ceil(length * IMAGE_SIZE))) for length in LINK_LENGTHS
+)
+
+
+_LINK_INDEX = np.concatenate([np.full(len(f), i) for i, f in enumerate(_LINK_SAMPLES)])
+_LINK_FRACTION = np.concatenate(_LINK_SAMPLES)
+_LINK_BOUNDS = np.cumsum([0, *(len(f) for f in _LINK_SAMPLES)])
+
+
+def _paint(canvas: np.ndarray, centres: np.ndarray, disc: np.ndarray, colour: tuple) -> None:
+    index = (centres[:, :, None] + disc).ravel()
+    for channel, value in enumerate(colour):
+        canvas[index + channel * _PLANE] = value
+
+
+def table_image(arm: PlanarArm) -> np.ndarray:
+    """The empty table with its obstacles, ``(3, 84, 84)`` ``uint8``."""
+    image = np.empty((IMAGE_SIZE, IMAGE_SIZE, 3), dtype=np.uint8)
+    image[:] = TABLE_COLOUR
+    centres = (np.arange(IMAGE_SIZE) + 0.5) / IMAGE_SIZE
+    for x0, y0, x1, y1 in arm.obstacles:
+        cols = (centres >= x0) & (centres <= x1)
+        rows = ((1.0 - centres) >= y0) & ((1.0 - centres) <= y1)
+        image[np.ix_(rows, cols)] = OBSTACLE_COLOUR
+    return np.ascontiguousarray(image.transpose(2, 0, 1))
+
+
+def render_arm(arm: PlanarArm, poses: np.ndarray) -> np.ndarray:
+    """Top-down RGB images ``(n, 3, 84, 84)`` (``uint8``) of poses ``(n, 3)``; row 0: far edge."""
+    poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+    n = len(poses)
+    joints = forward_kinematics(poses)
+    # Every point drawn, in one array: the links' samples, then the three joints and the tip.
+    starts = joints[:, _LINK_INDEX]
+    points = starts + _LINK_FRACTION[None, :, None] * (joints[:, _LINK_INDEX + 1] - starts)
+    points = np.concatenate([points, joints[:, :4]], axis=1)
+    rows = ((1.0 - points[..., 1]) * IMAGE_SIZE).astype(np.int64)
+    cols = (points[..., 0] * IMAGE_SIZE).astype(np.int64)
+    centres = rows * _SIDE + cols + (_PAD * _SIDE + _PAD)
+    centres += (np.arange(n) * (3 * _PLANE))[:, None]
+    # A padded canvas lets every disc stamp its offsets without clipping at the border; the
+    # joints never leave the table (PlanarArm keeps them in the unit square).
+    canvas = np.empty((n, 3 * _PLANE), dtype=np.uint8)
+    canvas[:] = arm.background
+    flat = canvas.reshape(-1)
+    for link, colour in enumerate(LINK_COLOURS):
+        part = centres[:, _LINK_BOUNDS[link] : _LINK_BOUNDS[link + 1]]
+        _paint(flat, part, _LINK_DISC, colour)
+    _paint(flat, centres[:, -4:-1], _JOINT_DISC, JOINT_COLOUR)
+    _paint(flat, centres[:, -1:], _EFFECTOR_DISC, EFFECTOR_COLOUR)
+    canvas = canvas.reshape(n, 3, _SIDE, _SIDE)
+    return np.ascontiguousarray(canvas[:, :, _PAD:-_PAD, _PAD:-_PAD])
