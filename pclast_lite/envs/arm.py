@@ -110,6 +110,20 @@ def end_effector(q: np.ndarray) -> np.ndarray:
     return forward_kinematics(q)[..., -1, :]
 
 
+def _joint_points(q: Any) -> list[tuple[float, float, float]]:
+    """``(x, y, heading of the link ending there)`` of the base, elbow, wrist and tip of one
+    pose, in plain floats: the hot-path twin of :func:`forward_kinematics`."""
+    x, y = BASE
+    heading = 0.0
+    points = [(x, y, 0.0)]
+    for angle, length in zip(q, LINK_LENGTHS, strict=True):
+        heading += angle
+        x += length * math.cos(heading)
+        y += length * math.sin(heading)
+        points.append((x, y, heading))
+    return points
+
+
 @dataclass(frozen=True)
 class PlanarArm:
     """The arm's geometry, kinematics and contact checks; ``obstacles`` are boxes on the table."""
@@ -179,14 +193,10 @@ class PlanarArm:
         return np.all((q >= low) & (q <= high), axis=-1)
 
     def _valid(self, q: tuple[float, float, float]) -> bool:
-        x, y = BASE
-        heading = 0.0
-        for angle, length in zip(q, LINK_LENGTHS, strict=True):
-            heading += angle
-            x += length * math.cos(heading)
-            y += length * math.sin(heading)
-            if not (0.0 <= x <= 1.0 and 0.0 <= y <= 1.0):
-                return False
+        joints = _joint_points(q)
+        if not all(0.0 <= x <= 1.0 and 0.0 <= y <= 1.0 for x, y, _ in joints[1:]):
+            return False
+        x, y, _ = joints[-1]
         if not (
             TABLE_MARGIN <= x <= 1.0 - TABLE_MARGIN and TABLE_MARGIN <= y <= 1.0 - TABLE_MARGIN
         ):
@@ -194,16 +204,11 @@ class PlanarArm:
         if not self.obstacles and abs(q[1]) < FOLD_CLEAR:
             return True
         space = self._space
-        x, y = BASE
-        heading = 0.0
-        for angle, length, shape in zip(q, LINK_LENGTHS, self._links, strict=True):
-            heading += angle
+        for (x, y, _), (_, _, heading), shape in zip(joints, joints[1:], self._links, strict=False):
             body = shape.body
             body.position = (x, y)
             body.angle = heading
             space.reindex_shapes_for_body(body)
-            x += length * math.cos(heading)
-            y += length * math.sin(heading)
         # Without obstacles only the first link can touch a non-neighbour (the last link).
         for shape in self._links if self.obstacles else self._links[:1]:
             if space.shape_query(shape):
@@ -271,12 +276,7 @@ class PlanarArm:
         return q
 
     def _step(self, q: list[float], ax: float, ay: float) -> list[float]:
-        ex, ey = BASE
-        heading = 0.0
-        for angle, length in zip(q, LINK_LENGTHS, strict=True):
-            heading += angle
-            ex += length * math.cos(heading)
-            ey += length * math.sin(heading)
+        ex, ey, _ = _joint_points(q)[-1]
         low, high = TABLE_MARGIN, 1.0 - TABLE_MARGIN
         tx = min(max(ex + ACTION_SCALE * ax, low), high)
         ty = min(max(ey + ACTION_SCALE * ay, low), high)

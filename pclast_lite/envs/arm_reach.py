@@ -61,8 +61,8 @@ class ArmReachEnv(gym.Env):
             {"observation": image, "achieved_goal": point, "desired_goal": point}
         )
         self.action_space = spaces.Box(-MAX_ACTION, MAX_ACTION, shape=(2,), dtype=np.float32)
-        self._pose = np.array([np.pi / 2, 0.0, 0.0])
-        self._goal_pose = self._pose.copy()
+        self._set_pose(np.array([np.pi / 2, 0.0, 0.0]))
+        self._set_goal(self._pose.copy())
         self._steps = 0
         self._dense_level = 0
 
@@ -71,10 +71,19 @@ class ArmReachEnv(gym.Env):
         """The joint angles ``(3,)`` (a copy)."""
         return self._pose.copy()
 
+    def _set_pose(self, pose: np.ndarray) -> None:
+        # The end-effector is read several times a step; compute it once per pose.
+        self._pose = pose
+        self._position = end_effector(pose)
+
+    def _set_goal(self, pose: np.ndarray) -> None:
+        self._goal_pose = pose
+        self._goal = end_effector(pose)
+
     @property
     def position(self) -> np.ndarray:
-        """The end-effector position ``(2,)``."""
-        return end_effector(self._pose)
+        """The end-effector position ``(2,)`` (a copy)."""
+        return self._position.copy()
 
     @property
     def goal_pose(self) -> np.ndarray:
@@ -83,8 +92,8 @@ class ArmReachEnv(gym.Env):
 
     @property
     def goal(self) -> np.ndarray:
-        """The goal's end-effector position ``(2,)``."""
-        return end_effector(self._goal_pose)
+        """The goal's end-effector position ``(2,)`` (a copy)."""
+        return self._goal.copy()
 
     @property
     def goal_image(self) -> np.ndarray:
@@ -103,8 +112,8 @@ class ArmReachEnv(gym.Env):
     def _observe(self) -> dict[str, np.ndarray]:
         return {
             "observation": render_arm(self.arm, self._pose)[0],
-            "achieved_goal": self.position.astype(np.float32),
-            "desired_goal": self.goal.astype(np.float32),
+            "achieved_goal": self._position.astype(np.float32),
+            "desired_goal": self._goal.astype(np.float32),
         }
 
     def reset(
@@ -117,17 +126,17 @@ class ArmReachEnv(gym.Env):
         if unknown:
             raise ValueError(f"unknown reset options {sorted(unknown)}; accepted: start, goal")
         if "start" in options:
-            self._pose = self._check_pose(options["start"], "start")
+            self._set_pose(self._check_pose(options["start"], "start"))
         else:
-            self._pose = self.arm.sample_valid(self.np_random, 1)[0]
+            self._set_pose(self.arm.sample_valid(self.np_random, 1)[0])
         if "goal" in options:
-            self._goal_pose = self._check_pose(options["goal"], "goal")
+            self._set_goal(self._check_pose(options["goal"], "goal"))
         else:
             # A goal inside the success radius would end the episode before it starts.
             goal = self.arm.sample_valid(self.np_random, 1)[0]
-            while np.linalg.norm(end_effector(goal) - self.position) < SUCCESS_DISTANCE:
+            while np.linalg.norm(end_effector(goal) - self._position) < SUCCESS_DISTANCE:
                 goal = self.arm.sample_valid(self.np_random, 1)[0]
-            self._goal_pose = goal
+            self._set_goal(goal)
         self._steps = 0
         self._dense_level = 0
         distance = float(np.linalg.norm(self.position - self.goal))
@@ -139,10 +148,10 @@ class ArmReachEnv(gym.Env):
         """Move the end-effector by ``action`` (clipped to ``[-0.2, 0.2]``); Gymnasium's 5-tuple."""
         a = np.clip(as_real_array(action, (2,), "action (dx, dy)"), -MAX_ACTION, MAX_ACTION)
         # The pose is always valid here, so the checked PlanarArm.step is not needed.
-        self._pose = np.array(self.arm._step(self._pose.tolist(), float(a[0]), float(a[1])))
+        self._set_pose(np.array(self.arm._step(self._pose.tolist(), float(a[0]), float(a[1]))))
         self._steps += 1
         info = {"dense_level_before": self._dense_level}
-        position, goal = self.position, self.goal
+        position, goal = self._position, self._goal
         reward = float(self.compute_reward(position, goal, info))
         distance = float(np.linalg.norm(position - goal))
         self._dense_level = dense_level(self._dense_level, distance)
