@@ -138,12 +138,8 @@ class ExoMazeEnv(PointMazeEnv):
         """The goal observation: the agent at the goal, distractors as at ``reset``."""
         return render_exo(self._goal, self._exo_at_reset[None], self.tiles, self.grid)[0]
 
-    def _observe(self) -> dict[str, np.ndarray]:
-        observation = super()._observe()
-        observation["observation"] = render_exo(
-            self._position, self._exo[None], self.tiles, self.grid
-        )[0]
-        return observation
+    def _image(self) -> np.ndarray:
+        return render_exo(self._position, self._exo[None], self.tiles, self.grid)[0]
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None

@@ -1,92 +1,49 @@
-"""Goal-conditioned Gymnasium environment for the point-mass mazes (paper Appendix "Maze-2D").
+"""The point-mass mazes' goal-conditioned Gymnasium environment (paper Appendix "Maze-2D").
 
 The observation follows Gymnasium-Robotics' PointMaze: a ``Dict`` with ``observation`` (the
 one-hot image, ``uint8`` 0/1, shape ``(1, 100, 100)``), ``achieved_goal`` (the position) and
-``desired_goal`` (the goal position). The goal as an image, as the paper gives it, is
-:attr:`PointMazeEnv.goal_image` and ``info["goal_image"]`` after ``reset``; it is not in the
-observation so that hindsight relabelling of ``desired_goal`` cannot leave it stale.
-
-Rewards (paper Appendix), with ``d`` the distance to the goal:
-
-* sparse: 1 when ``d < 0.03``, else 0;
-* dense: 1 when ``d < 0.03``; otherwise 0.5 the first time ``d < 0.05`` and 0.25 the first time
-  ``d < 0.1`` in the episode, else 0. One step pays one value: a step that enters the 0.05 band
-  for the first time pays 0.5 and also uses up the 0.1 band.
-
-The episode terminates when ``d < 0.03`` and is truncated after ``max_episode_steps`` (100 by
-default). Actions outside ``[-0.2, 0.2]`` are clipped; a wrong shape, NaN or inf is an error.
+``desired_goal`` (the goal position); the goal image is :attr:`PointMazeEnv.goal_image` and
+``info["goal_image"]`` after ``reset``. Rewards (sparse 1 within 0.03 of the goal; dense bands
+at 0.05 and 0.1 paid once), termination and truncation are the shared goal-reaching rules of
+:mod:`pclast_lite.envs.goal_reach`, whose names this module re-exports.
 """
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pclast_lite.envs.maze import MAX_ACTION, Maze, as_real_array, get_maze
+from pclast_lite.envs.goal_reach import (
+    DEFAULT_MAX_EPISODE_STEPS,
+    DENSE_BANDS,
+    REWARD_TYPES,
+    SUCCESS_DISTANCE,
+    GoalReachEnv,
+    dense_level,
+    goal_reward,
+)
+from pclast_lite.envs.maze import Maze, get_maze
 from pclast_lite.envs.observation import GRID_SIZE, render_observations
-
-SUCCESS_DISTANCE = 0.03
-"""A goal is reached when the distance to it is below this (paper Appendix)."""
-
-DENSE_BANDS = ((0.05, 0.5), (0.1, 0.25))
-"""Dense-reward bands ``(distance threshold, reward)`` paid once per episode, inner first."""
-
-DEFAULT_MAX_EPISODE_STEPS = 100
-"""Step budget before truncation."""
 
 RENDER_SIZE = 400
 """Side in pixels of the ``rgb_array`` frame."""
 
-REWARD_TYPES = ("sparse", "dense")
+__all__ = [
+    "DEFAULT_MAX_EPISODE_STEPS",
+    "DENSE_BANDS",
+    "RENDER_SIZE",
+    "REWARD_TYPES",
+    "SUCCESS_DISTANCE",
+    "PointMazeEnv",
+    "dense_level",
+    "goal_reward",
+]
 
 
-def _as_level(info: Any, n: int) -> np.ndarray:
-    """Per-sample count of dense bands already paid before the step, from ``info`` (0 if absent)."""
-    if info is None:
-        return np.zeros(n, dtype=np.int64)
-    if isinstance(info, dict):
-        return np.full(n, int(info.get("dense_level_before", 0)), dtype=np.int64)
-    return np.array([int(i.get("dense_level_before", 0)) for i in info], dtype=np.int64)
-
-
-def goal_reward(achieved_goal: Any, desired_goal: Any, info: Any, reward_type: str) -> np.ndarray:
-    """The sparse or dense reward (module docstring) for goals ``(..., 2)``, vectorised.
-
-    For the dense variant the "first time" rule needs ``info["dense_level_before"]`` (a step
-    puts it there); without it no band counts as paid, which is the right value only for the
-    first visit, so use the sparse variant with hindsight relabelling.
-    """
-    achieved = np.asarray(achieved_goal, dtype=np.float64)
-    desired = np.asarray(desired_goal, dtype=np.float64)
-    distance = np.linalg.norm(achieved - desired, axis=-1)
-    reward = (distance < SUCCESS_DISTANCE).astype(np.float64)
-    if reward_type == "dense":
-        flat = distance.reshape(-1)
-        level = _as_level(info, flat.size)
-        dense = np.where(flat < SUCCESS_DISTANCE, 1.0, 0.0)
-        (inner, inner_r), (outer, outer_r) = DENSE_BANDS
-        pays_inner = (flat >= SUCCESS_DISTANCE) & (flat < inner) & (level < 2)
-        pays_outer = (flat >= inner) & (flat < outer) & (level < 1)
-        dense = np.where(pays_inner, inner_r, np.where(pays_outer, outer_r, dense))
-        reward = dense.reshape(distance.shape)
-    return reward
-
-
-def dense_level(level: int, distance: float) -> int:
-    """The count of dense bands paid after a step that ends ``distance`` from the goal."""
-    for band, (threshold, _) in zip((2, 1), DENSE_BANDS, strict=False):
-        if distance < threshold:
-            level = max(level, band)
-    return level
-
-
-class PointMazeEnv(gym.Env):
-    """A point mass in a maze that must reach a goal; see the module docstring for the rules."""
-
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
+class PointMazeEnv(GoalReachEnv):
+    """A point mass in a maze that must reach a goal (:mod:`pclast_lite.envs.goal_reach`)."""
 
     def __init__(
         self,
@@ -97,44 +54,20 @@ class PointMazeEnv(gym.Env):
     ) -> None:
         """Build the environment for ``maze`` (a :class:`Maze` or a preset name)."""
         self.maze = get_maze(maze)
-        if reward_type not in REWARD_TYPES:
-            raise ValueError(f"reward_type must be one of {REWARD_TYPES}; got {reward_type!r}")
-        if not isinstance(max_episode_steps, int) or max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be a positive int; got {max_episode_steps!r}")
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode must be None or 'rgb_array'; got {render_mode!r}")
-        self.reward_type = reward_type
-        self.max_episode_steps = max_episode_steps
-        self.render_mode = render_mode
         image = spaces.Box(0, 1, shape=(1, GRID_SIZE, GRID_SIZE), dtype=np.uint8)
-        point = spaces.Box(0.0, 1.0, shape=(2,), dtype=np.float32)
-        self.observation_space = spaces.Dict(
-            {"observation": image, "achieved_goal": point, "desired_goal": point}
-        )
-        self.action_space = spaces.Box(-MAX_ACTION, MAX_ACTION, shape=(2,), dtype=np.float32)
-        self._position = np.full(2, 0.5)
-        self._goal = np.full(2, 0.5)
-        self._steps = 0
-        self._dense_level = 0
+        super().__init__(image, reward_type, max_episode_steps, render_mode)
         self._background: np.ndarray | None = None
         self._pixel_centres: np.ndarray | None = None
-
-    @property
-    def position(self) -> np.ndarray:
-        """The agent's current position (a copy)."""
-        return self._position.copy()
-
-    @property
-    def goal(self) -> np.ndarray:
-        """The goal position (a copy)."""
-        return self._goal.copy()
 
     @property
     def goal_image(self) -> np.ndarray:
         """The goal as an observation image, shape ``(1, 100, 100)``."""
         return render_observations(self._goal)[0]
 
-    def _check_point(self, value: Any, what: str) -> np.ndarray:
+    def _sample_state(self) -> np.ndarray:
+        return self.maze.sample_free(self.np_random, 1)[0]
+
+    def _check_state(self, value: Any, what: str) -> np.ndarray:
         point = np.asarray(value, dtype=np.float64)
         if point.shape != (2,) or not np.all(np.isfinite(point)):
             raise ValueError(f"{what} must be a finite (x, y) pair; got {value!r}")
@@ -145,60 +78,18 @@ class PointMazeEnv(gym.Env):
             )
         return point
 
-    def _observe(self) -> dict[str, np.ndarray]:
-        return {
-            "observation": render_observations(self._position)[0],
-            "achieved_goal": self._position.astype(np.float32),
-            "desired_goal": self._goal.astype(np.float32),
-        }
+    def _place(self, state: np.ndarray) -> None:
+        self._position = state
 
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Start an episode; ``options`` may fix ``start`` and/or ``goal`` as ``(x, y)``."""
-        super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = set(options) - {"start", "goal"}
-        if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}; accepted: start, goal")
-        if "start" in options:
-            self._position = self._check_point(options["start"], "start")
-        else:
-            self._position = self.maze.sample_free(self.np_random, 1)[0]
-        if "goal" in options:
-            self._goal = self._check_point(options["goal"], "goal")
-        else:
-            # A goal inside the success radius would end the episode before it starts.
-            goal = self.maze.sample_free(self.np_random, 1)[0]
-            while np.linalg.norm(goal - self._position) < SUCCESS_DISTANCE:
-                goal = self.maze.sample_free(self.np_random, 1)[0]
-            self._goal = goal
-        self._steps = 0
-        self._dense_level = 0
-        distance = float(np.linalg.norm(self._position - self._goal))
-        info = {"distance": distance, "is_success": distance < SUCCESS_DISTANCE}
-        info["goal_image"] = self.goal_image
-        return self._observe(), info
+    def _place_goal(self, state: np.ndarray) -> None:
+        self._goal = state
 
-    def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        """Move by ``action`` (clipped to ``[-0.2, 0.2]``) and return the Gymnasium 5-tuple."""
-        a = np.clip(as_real_array(action, (2,), "action (dx, dy)"), -MAX_ACTION, MAX_ACTION)
+    def _move(self, action: np.ndarray) -> None:
         # The position is always free here, so the checked Maze.step is not needed.
-        self._position = np.array(self.maze._step(*self._position, *a))
-        self._steps += 1
-        info = {"dense_level_before": self._dense_level}
-        reward = float(self.compute_reward(self._position, self._goal, info))
-        distance = float(np.linalg.norm(self._position - self._goal))
-        self._dense_level = dense_level(self._dense_level, distance)
-        terminated = distance < SUCCESS_DISTANCE
-        truncated = self._steps >= self.max_episode_steps and not terminated
-        info.update(distance=distance, is_success=terminated)
-        return self._observe(), reward, terminated, truncated, info
+        self._position = np.array(self.maze._step(*self._position, *action))
 
-    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray:
-        """Vectorised reward for goals ``(..., 2)``, as stable-baselines3's HER calls it
-        (:func:`goal_reward` with this environment's reward type)."""
-        return goal_reward(achieved_goal, desired_goal, info, self.reward_type)
+    def _image(self) -> np.ndarray:
+        return render_observations(self._position)[0]
 
     def render(self) -> np.ndarray | None:
         """An ``RGB`` frame (400x400): walls black, agent blue, goal red with its success circle."""
