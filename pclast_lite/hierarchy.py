@@ -250,7 +250,10 @@ class Hierarchy:
         The coarsest level's shortest path marks a corridor; the next level plans to the
         target's cluster using only its clusters whose parent is on that path; and so on down.
         The finest level's next hop is the waypoint. When the corridor leaves no path (the
-        levels' boundaries disagree) that level plans without it.
+        levels' boundaries disagree) that level plans without it; when a coarse level's own
+        graph has no path (the nucleus filter cut it between the two clusters) it gives no
+        corridor and the next finer level plans freely. Only a finest level without a path
+        leaves the low-level planner heading for the target itself.
         """
         allowed: set[int] | None = None
         pair = np.stack([current, target])
@@ -261,7 +264,10 @@ class Hierarchy:
             if path is None and allowed is not None:
                 path = level.path(c, c_star)
             if path is None:
-                return np.asarray(target, dtype=np.float64)
+                if index == 0:
+                    return np.asarray(target, dtype=np.float64)
+                allowed = None
+                continue
             if index == 0:
                 if len(path) == 1:
                     return np.asarray(target, dtype=np.float64)

@@ -263,6 +263,33 @@ def test_corridor_refinement_stays_on_the_finest_shortest_path():
                 np.testing.assert_array_equal(waypoint, finest.centroids[path[1]])
 
 
+def test_corridor_skips_a_coarse_level_whose_graph_is_cut():
+    # Cut every coarse level's graph (no edges at all): the corridor must still follow the
+    # finest level's shortest path instead of giving up and returning the target.
+    walk, hierarchy = _walk_hierarchy()
+    finest = hierarchy.levels[0]
+    for level in hierarchy.levels[1:]:
+        level.graph.remove_edges_from(list(level.graph.edges))
+    corridor = PlannerConfig(refinement="corridor")
+    rng = np.random.default_rng(1)
+    checked = 0
+    for _ in range(100):
+        current, target = walk[rng.integers(len(walk), size=2)]
+        c, c_star = finest.assign(np.stack([current, target]))
+        if c == c_star:
+            continue
+        path = finest.path(int(c), int(c_star))
+        for n in (3, 5):
+            waypoint = hierarchy.waypoint(current, target, n, corridor)
+            np.testing.assert_array_equal(waypoint, finest.centroids[path[1]])
+        checked += 1
+    assert checked > 50
+    # With the finest graph cut too, the low-level planner heads for the target itself.
+    finest.graph.remove_edges_from(list(finest.graph.edges))
+    current, target = walk[0], walk[-300]
+    np.testing.assert_array_equal(hierarchy.waypoint(current, target, 5, corridor), target)
+
+
 def test_paper_refinement_can_send_the_agent_off_the_shortest_path():
     # A random walk in an open square: a coarse cluster's centroid lies inside it, off the
     # straight line between two places near its edge.
