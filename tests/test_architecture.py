@@ -44,6 +44,7 @@ def test_importing_the_package_is_light_and_registers_the_environments():
     assert loaded <= {
         "pclast_lite",
         "pclast_lite.envs",
+        "pclast_lite.envs.goal_reach",
         "pclast_lite.envs.maze",
         "pclast_lite.envs.observation",
         "pclast_lite.envs.point_maze",

@@ -325,13 +325,6 @@ class PlanarArm:
         return poses
 
 
-def _disc(radius_px: float) -> tuple[np.ndarray, np.ndarray]:
-    r = math.ceil(radius_px)
-    dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
-    keep = dx * dx + dy * dy <= radius_px * radius_px
-    return dy[keep], dx[keep]
-
-
 TABLE_COLOUR = (205, 205, 200)
 OBSTACLE_COLOUR = (60, 60, 60)
 LINK_COLOURS = ((214, 96, 77), (92, 160, 90), (70, 120, 200))
