@@ -78,6 +78,7 @@ SWEEP_CHECKS = 4
 """Poses checked along each move, so that no link jumps through another or an obstacle."""
 
 _OBSTACLE_CATEGORY = 1 << 8
+_LENGTHS = np.asarray(LINK_LENGTHS)
 
 
 def _check_obstacles(obstacles: Any) -> tuple[tuple[float, float, float, float], ...]:
@@ -99,10 +100,15 @@ def forward_kinematics(q: np.ndarray) -> np.ndarray:
     """Joint positions ``(..., 4, 2)`` of poses ``q`` ``(..., 3)``: base, elbow, wrist, tip."""
     q = np.asarray(q, dtype=np.float64)
     heading = np.cumsum(q, axis=-1)
-    lengths = np.asarray(LINK_LENGTHS)
-    steps = np.stack([np.cos(heading), np.sin(heading)], axis=-1) * lengths[:, None]
-    base = np.broadcast_to(np.asarray(BASE), (*q.shape[:-1], 1, 2))
-    return np.concatenate([base, base + np.cumsum(steps, axis=-2)], axis=-2)
+    # Few array operations: env.step renders one pose at a time, where each call's overhead
+    # outweighs its arithmetic.
+    joints = np.empty((*q.shape[:-1], 4, 2))
+    joints[..., 0, :] = BASE
+    np.cumsum(np.cos(heading) * _LENGTHS, axis=-1, out=joints[..., 1:, 0])
+    np.cumsum(np.sin(heading) * _LENGTHS, axis=-1, out=joints[..., 1:, 1])
+    joints[..., 1:, 0] += BASE[0]
+    joints[..., 1:, 1] += BASE[1]
+    return joints
 
 
 def end_effector(q: np.ndarray) -> np.ndarray:
@@ -338,6 +344,7 @@ EFFECTOR_RADIUS = 0.03
 _PAD = 3
 _SIDE = IMAGE_SIZE + 2 * _PAD
 _PLANE = _SIDE * _SIDE
+_CHANNEL_OFFSETS = np.arange(3)[:, None] * _PLANE
 
 
 def _disc(radius_px: float) -> np.ndarray:
@@ -358,15 +365,32 @@ _LINK_SAMPLES = tuple(
 )
 
 
-_LINK_INDEX = np.concatenate([np.full(len(f), i) for i, f in enumerate(_LINK_SAMPLES)])
-_LINK_FRACTION = np.concatenate(_LINK_SAMPLES)
 _LINK_BOUNDS = np.cumsum([0, *(len(f) for f in _LINK_SAMPLES)])
 
 
+def _sample_weights() -> np.ndarray:
+    # Every point drawn is a fixed mix of the four joints: the links' samples, then the three
+    # joints and the tip; one matrix product places them all.
+    weights = np.zeros((_LINK_BOUNDS[-1] + 4, 4))
+    for link, fractions in enumerate(_LINK_SAMPLES):
+        rows = slice(_LINK_BOUNDS[link], _LINK_BOUNDS[link + 1])
+        weights[rows, link] = 1.0 - fractions
+        weights[rows, link + 1] = fractions
+    weights[_LINK_BOUNDS[-1] :] = np.eye(4)
+    return weights
+
+
+_SAMPLE_WEIGHTS = _sample_weights()
+_TO_PIXELS = np.array([IMAGE_SIZE, -IMAGE_SIZE])
+"""(x, y) in table units to (column, row) in pixels, with :data:`_PIXEL_ORIGIN`: row 0 is the
+far edge."""
+_PIXEL_ORIGIN = np.array([0.0, IMAGE_SIZE])
+
+
 def _paint(canvas: np.ndarray, centres: np.ndarray, disc: np.ndarray, colour: tuple) -> None:
-    index = (centres[:, :, None] + disc).ravel()
-    for channel, value in enumerate(colour):
-        canvas[index + channel * _PLANE] = value
+    # One assignment for the three channels: the same pixels, one plane apart.
+    index = (centres[:, :, None] + disc).reshape(1, -1) + _CHANNEL_OFFSETS
+    canvas[index] = np.asarray(colour, dtype=np.uint8)[:, None]
 
 
 def table_image(arm: PlanarArm) -> np.ndarray:
@@ -384,16 +408,15 @@ def table_image(arm: PlanarArm) -> np.ndarray:
 def render_arm(arm: PlanarArm, poses: np.ndarray) -> np.ndarray:
     """Top-down RGB images ``(n, 3, 84, 84)`` (``uint8``) of poses ``(n, 3)``; row 0: far edge."""
     poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
-    n = len(poses)
-    joints = forward_kinematics(poses)
-    # Every point drawn, in one array: the links' samples, then the three joints and the tip.
-    starts = joints[:, _LINK_INDEX]
-    points = starts + _LINK_FRACTION[None, :, None] * (joints[:, _LINK_INDEX + 1] - starts)
-    points = np.concatenate([points, joints[:, :4]], axis=1)
-    rows = ((1.0 - points[..., 1]) * IMAGE_SIZE).astype(np.int64)
-    cols = (points[..., 0] * IMAGE_SIZE).astype(np.int64)
-    centres = rows * _SIDE + cols + (_PAD * _SIDE + _PAD)
-    centres += (np.arange(n) * (3 * _PLANE))[:, None]
+    return _render_joints(arm, forward_kinematics(poses))
+
+
+def _render_joints(arm: PlanarArm, joints: np.ndarray) -> np.ndarray:
+    """:func:`render_arm` from the joint positions ``(n, 4, 2)`` (``env.step`` has them)."""
+    n = len(joints)
+    pixels = (np.matmul(_SAMPLE_WEIGHTS, joints) * _TO_PIXELS + _PIXEL_ORIGIN).astype(np.int64)
+    centres = pixels[..., 1] * _SIDE + pixels[..., 0]
+    centres += (np.arange(n) * (3 * _PLANE) + (_PAD * _SIDE + _PAD))[:, None]
     # A padded canvas lets every disc stamp its offsets without clipping at the border; the
     # joints never leave the table (PlanarArm keeps them in the unit square).
     canvas = np.empty((n, 3 * _PLANE), dtype=np.uint8)

@@ -17,7 +17,14 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from pclast_lite.envs.arm import IMAGE_SIZE, PlanarArm, end_effector, render_arm
+from pclast_lite.envs.arm import (
+    IMAGE_SIZE,
+    PlanarArm,
+    _joint_points,
+    _render_joints,
+    end_effector,
+    render_arm,
+)
 from pclast_lite.envs.goal_reach import DEFAULT_MAX_EPISODE_STEPS, GoalReachEnv
 from pclast_lite.envs.maze import as_real_array
 
@@ -70,9 +77,11 @@ class ArmReachEnv(GoalReachEnv):
         return pose
 
     def _place(self, state: np.ndarray) -> None:
-        # The end-effector is read several times a step; compute it once per pose.
+        # The end-effector is read several times a step; compute it once per pose, in plain
+        # floats (one pose: numpy's per-call overhead would dominate).
         self._pose = state
-        self._position = end_effector(state)
+        self._joints = np.array(_joint_points(state.tolist()))[None, :, :2]
+        self._position = self._joints[0, -1].copy()
 
     def _place_goal(self, state: np.ndarray) -> None:
         self._goal_pose = state
@@ -85,7 +94,7 @@ class ArmReachEnv(GoalReachEnv):
         )
 
     def _image(self) -> np.ndarray:
-        return render_arm(self.arm, self._pose)[0]
+        return _render_joints(self.arm, self._joints)[0]
 
     def render(self) -> np.ndarray | None:
         """The observation upsampled to 336 × 336, channels last, with the goal's end-effector."""
