@@ -187,6 +187,20 @@ def test_env_seeded_episodes_are_identical():
     assert np.array_equal(a, b) and np.array_equal(goal_a, goal_b)
 
 
+def test_env_observation_and_end_effector_follow_the_pose_it_steps_to():
+    # The environment draws from the joint positions it keeps per pose, not from render_arm.
+    env = ArmReachEnv()
+    obs, _ = env.reset(seed=4)
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        assert np.array_equal(obs["observation"], render_arm(ARM, env.pose)[0])
+        np.testing.assert_allclose(env.position, end_effector(env.pose), atol=1e-12)
+        np.testing.assert_allclose(obs["achieved_goal"], env.position, atol=1e-6)
+        obs, _, terminated, truncated, _ = env.step(rng.uniform(-0.2, 0.2, size=2))
+        if terminated or truncated:
+            obs, _ = env.reset()
+
+
 def test_env_reaches_a_goal_and_rewards_like_the_mazes():
     env = ArmReachEnv(reward_type="sparse")
     start = np.array([np.pi / 2, 1.2, -1.2])
