@@ -126,6 +126,31 @@ def test_step_reaches_the_requested_displacement_in_free_space():
     assert np.linalg.norm(moved, axis=1).max() <= ACTION_SCALE * 0.2 * np.sqrt(2) + 1e-6
 
 
+def test_the_pose_is_a_function_of_the_end_effector():
+    # Two walks that pass the same end-effector positions by different routes hold the same
+    # arm there: the null-space pull resolves the redundant joint, whatever the history.
+    poses, _ = _random_walk(ARM, 4000, seed=11)
+    same = []
+    for pose in poses[::50]:
+        try:
+            resolved = ARM.pose_for(end_effector(pose))
+        except ValueError:  # the rim of the reach, where the resolution does not settle
+            same.append(False)
+            continue
+        np.testing.assert_allclose(end_effector(resolved), end_effector(pose), atol=1e-5)
+        same.append(np.abs(resolved - pose).max() < 1e-3)
+    assert np.mean(same) >= 0.9, np.mean(same)
+    other = ARM.walk(ARM.pose_for([0.2, 0.6]), np.full((12, 2), 0.2))
+    there = ARM.walk(ARM.pose_for([0.8, 0.9]), np.full((12, 2), -0.2))
+    for pose in (other[-1], there[-1]):
+        np.testing.assert_allclose(pose, ARM.pose_for(end_effector(pose)), atol=1e-4)
+    for outside in ([0.5, 0.0], [0.01, 0.5], [0.03, 0.97]):
+        with pytest.raises(ValueError, match="not reachable"):
+            ARM.pose_for(outside)
+    with pytest.raises(ValueError, match="end-effector position"):
+        ARM.pose_for([0.5])
+
+
 def test_step_is_deterministic_and_checks_its_input():
     rng = np.random.default_rng(5)
     q = ARM.sample_valid(rng, 1)[0]
@@ -203,7 +228,7 @@ def test_env_observation_and_end_effector_follow_the_pose_it_steps_to():
 
 def test_env_reaches_a_goal_and_rewards_like_the_mazes():
     env = ArmReachEnv(reward_type="sparse")
-    start = np.array([np.pi / 2, 1.2, -1.2])
+    start = ARM.pose_for([0.5, 0.6])
     goal = ARM.step(start, [0.04, 0.0])
     np.testing.assert_allclose(end_effector(goal) - end_effector(start), [0.02, 0.0], atol=1e-5)
     env.reset(seed=0, options={"start": start, "goal": goal})

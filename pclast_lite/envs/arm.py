@@ -10,7 +10,17 @@ end-effector. Ours is a three-link planar arm with the same interface:
   the end-effector ``e = FK(q)``;
 * an action ``a ∈ [-0.2, 0.2]²`` asks the end-effector to move by :data:`ACTION_SCALE` ``· a``;
   the joints follow by damped least squares, ``Δq = Jᵀ (J Jᵀ + λ² I)⁻¹ Δe`` iterated to the
-  target and clamped to the limits. The move is checked along the way in :data:`SWEEP_CHECKS`
+  target and clamped to the limits;
+* three joints for a 2-d end-effector leave one degree of freedom, the self-motion that leaves
+  the end-effector in place. Each iteration also moves the pose along the Jacobian's null space
+  ``n`` towards a preferred pose (:data:`POSTURE`): ``Δq += n nᵀ (q_rest − q) / ‖n‖²``, the
+  classic redundancy resolution of Liégeois (1977). The pose is then, nearly everywhere on
+  the table, a function of the end-effector alone (notebook 08 measures how nearly), as
+  Sawyer-Reach's arm, whose joints follow a motion-capture target, behaves. Without it the
+  posture drifts with the walk's history: two images of the same end-effector show different
+  arms, the goal image asks for a posture that no end-effector move controls, and the planner
+  stalls;
+* the move is checked along the way in :data:`SWEEP_CHECKS`
   equal steps of ``q``: a pose whose end-effector leaves the table, whose joints leave the
   square, or whose links touch each other or an obstacle ends the move at the last valid pose;
 * pymunk holds the links (kinematic bodies with segment shapes) and the optional obstacles
@@ -68,11 +78,26 @@ TABLE_MARGIN = 0.03
 DAMPING = 0.05
 """λ of the damped least squares step."""
 
-IK_ITERATIONS = 12
+IK_ITERATIONS = 40
 """Most damped least squares iterations per step."""
 
 IK_TOLERANCE = 1e-6
 """The iterations stop when the end-effector is this close to its target."""
+
+POSTURE = (math.pi / 2, 0.8, 0.8)
+"""The preferred pose ``q_rest`` of the self-motion: shoulder upright, elbow and wrist bent by
+0.8 rad to the same side, a posture that keeps most of the table reachable without folding."""
+
+POSTURE_TOLERANCE = 1e-5
+"""The iterations stop once the end-effector is within :data:`IK_TOLERANCE` of its target and
+the null-space step is shorter than this (radians)."""
+
+POSTURE_STEP = 0.05
+"""Longest step along the self-motion per iteration (radians of the joint vector)."""
+
+RESOLVE_ITERATIONS = 400
+"""Iterations that bring :data:`POSTURE` to an end-effector position anywhere on the table
+(:meth:`PlanarArm.pose_for`); a step's iterations start next to their answer and need few."""
 
 SWEEP_CHECKS = 4
 """Poses checked along each move, so that no link jumps through another or an obstacle."""
@@ -173,6 +198,8 @@ class PlanarArm:
             *(f"{v:g}" for v in (*BASE, *LINK_LENGTHS, LINK_RADIUS, ACTION_SCALE, TABLE_MARGIN)),
             *(f"{lo:.4f}:{hi:.4f}" for lo, hi in JOINT_LIMITS),
             f"dls{DAMPING:g}x{IK_ITERATIONS}s{SWEEP_CHECKS}",
+            "rest" + ",".join(f"{v:.4f}" for v in POSTURE),
+            f"t{POSTURE_TOLERANCE:g}m{POSTURE_STEP:g}",
             *(",".join(f"{v:g}" for v in box) for box in self.obstacles),
         ]
         return "arm-" + "-".join(parts)
@@ -227,27 +254,71 @@ class PlanarArm:
         return bool(self.within_limits(q)) and self._valid(tuple(q.tolist()))
 
     def sample_valid(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """``n`` poses ``(n, 3)`` drawn uniformly within the limits among the valid ones."""
+        """``n`` valid poses ``(n, 3)`` in the arm's resolved posture (:data:`POSTURE`).
+
+        End-effector positions are those of joint angles drawn uniformly within the limits
+        among the valid poses; each is then given the pose the arm takes there
+        (:meth:`pose_for`), so that a drawn pose is one the arm's own steps hold.
+        """
         low, high = np.array(JOINT_LIMITS).T
         out = np.empty((n, 3))
         filled = 0
-        # Most of the joint box is valid; a hundred draws per pose is far beyond what it takes.
+        # Most of the joint box is valid and almost every end-effector there is resolved; a
+        # hundred rounds per pose is far beyond what it takes.
         for _ in range(100 * n + 1000):
             if filled == n:
                 return out
-            candidate = rng.uniform(low, high)
-            if self._valid(tuple(candidate.tolist())):
-                out[filled] = candidate
-                filled += 1
+            candidates = rng.uniform(low, high, size=(n - filled, 3))
+            keep = [self._valid(tuple(c)) for c in candidates.tolist()]
+            poses, resolved = self._resolve(end_effector(candidates[keep]))
+            for pose in poses[resolved].tolist():
+                if self._valid(tuple(pose)):
+                    out[filled] = pose
+                    filled += 1
         raise RuntimeError(
             "could not sample valid arm poses; are the obstacles covering the table?"
         )
 
-    def _solve(self, q: list[float], tx: float, ty: float) -> list[float]:
+    def _resolve(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_solve` from :data:`POSTURE` for end-effector targets ``(n, 2)``: the poses
+        ``(n, 3)`` and whether each reached its target and came to rest."""
+        poses = np.empty((len(targets), 3))
+        resolved = np.empty(len(targets), dtype=bool)
+        for i, (tx, ty) in enumerate(np.asarray(targets, dtype=np.float64).tolist()):
+            q = self._solve(list(POSTURE), tx, ty, RESOLVE_ITERATIONS)
+            # Settled: one more iteration neither moves the end-effector nor the posture.
+            again = self._solve(q, tx, ty, 1)
+            ex, ey, _ = _joint_points(q)[-1]
+            resolved[i] = (
+                math.hypot(ex - tx, ey - ty) < 10 * IK_TOLERANCE
+                and max(abs(u - v) for u, v in zip(again, q, strict=True)) < 10 * POSTURE_TOLERANCE
+            )
+            poses[i] = q
+        return poses, resolved
+
+    def pose_for(self, effector: Any) -> np.ndarray:
+        """The pose ``(3,)`` the arm takes with its end-effector at ``effector`` ``(2,)``: the
+        resolved posture there (see the module docstring). A position the arm cannot reach
+        in a valid pose is a ``ValueError``."""
+        target = as_real_array(effector, (2,), "end-effector position (x, y)")
+        poses, resolved = self._resolve(target[None])
+        if not (resolved[0] and self._valid(tuple(poses[0].tolist()))):
+            raise ValueError(
+                f"end-effector position {tuple(target.tolist())} is not reachable in a valid "
+                f"pose: it must lie on the table within {TABLE_MARGIN} of its edges and within "
+                "the arm's reach"
+            )
+        return poses[0]
+
+    def _solve(
+        self, q: list[float], tx: float, ty: float, iterations: int = IK_ITERATIONS
+    ) -> list[float]:
         l1, l2, l3 = LINK_LENGTHS
         limits = JOINT_LIMITS
         damping = DAMPING * DAMPING
-        for _ in range(IK_ITERATIONS):
+        r1, r2, r3 = POSTURE
+        settled = POSTURE_TOLERANCE * POSTURE_TOLERANCE
+        for _ in range(iterations):
             h1 = q[0]
             h2 = h1 + q[1]
             h3 = h2 + q[2]
@@ -262,8 +333,7 @@ class PlanarArm:
             ex = BASE[0] + l1 * c1 + l2 * c2 + l3 * c3
             ey = BASE[1] + l1 * s1 + l2 * s2 + l3 * s3
             dx, dy = tx - ex, ty - ey
-            if dx * dx + dy * dy < IK_TOLERANCE * IK_TOLERANCE:
-                break
+            close = dx * dx + dy * dy < IK_TOLERANCE * IK_TOLERANCE
             # Columns of the Jacobian d e / d q_j: the links from joint j outwards.
             jx3, jy3 = -l3 * s3, l3 * c3
             jx2, jy2 = jx3 - l2 * s2, jy3 + l2 * c2
@@ -274,11 +344,25 @@ class PlanarArm:
             det = a * d - b * b
             ux = (d * dx - b * dy) / det
             uy = (a * dy - b * dx) / det
+            # The null space of the 2 × 3 Jacobian is the cross product of its rows; the step
+            # along it projects the way to the preferred pose onto the self-motion.
+            n1, n2, n3 = jx2 * jy3 - jx3 * jy2, jx3 * jy1 - jx1 * jy3, jx1 * jy2 - jx2 * jy1
+            norm2 = n1 * n1 + n2 * n2 + n3 * n3
+            pull = 0.0
+            if norm2 > 1e-12:
+                pull = (n1 * (r1 - q[0]) + n2 * (r2 - q[1]) + n3 * (r3 - q[2])) / norm2
+                # A bounded pull: the self-motion is a swing of the whole arm, which the sweep
+                # checks must see in small steps rather than one jump.
+                length = abs(pull) * math.sqrt(norm2)
+                if length > POSTURE_STEP:
+                    pull *= POSTURE_STEP / length
             q = [
-                min(max(q[0] + jx1 * ux + jy1 * uy, limits[0][0]), limits[0][1]),
-                min(max(q[1] + jx2 * ux + jy2 * uy, limits[1][0]), limits[1][1]),
-                min(max(q[2] + jx3 * ux + jy3 * uy, limits[2][0]), limits[2][1]),
+                min(max(q[0] + jx1 * ux + jy1 * uy + pull * n1, limits[0][0]), limits[0][1]),
+                min(max(q[1] + jx2 * ux + jy2 * uy + pull * n2, limits[1][0]), limits[1][1]),
+                min(max(q[2] + jx3 * ux + jy3 * uy + pull * n3, limits[2][0]), limits[2][1]),
             ]
+            if close and pull * pull * norm2 < settled:
+                break
         return q
 
     def _step(self, q: list[float], ax: float, ay: float) -> list[float]:

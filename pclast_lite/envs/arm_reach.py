@@ -46,7 +46,7 @@ class ArmReachEnv(GoalReachEnv):
         self.arm = PlanarArm(obstacles)
         image = spaces.Box(0, 255, shape=(3, IMAGE_SIZE, IMAGE_SIZE), dtype=np.uint8)
         super().__init__(image, reward_type, max_episode_steps, render_mode)
-        self._place(np.array([np.pi / 2, 0.0, 0.0]))
+        self._place(self.arm.pose_for(np.array([0.5, 0.7])))
         self._place_goal(self._pose.copy())
 
     @property
