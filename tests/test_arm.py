@@ -134,7 +134,7 @@ def test_the_pose_is_a_function_of_the_end_effector():
     for pose in poses[::50]:
         try:
             resolved = ARM.pose_for(end_effector(pose))
-        except ValueError:  # the rim of the reach, where the resolution does not settle
+        except ValueError:  # near the base or at full stretch, where it may not settle
             same.append(False)
             continue
         np.testing.assert_allclose(end_effector(resolved), end_effector(pose), atol=1e-5)
