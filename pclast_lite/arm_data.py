@@ -70,8 +70,9 @@ class ArmDataset:
         return arrays_sha256([self.poses, self.actions])
 
     def coverage(self, cells: int = 20) -> float:
-        """Fraction of ``cells × cells`` table cells whose centre some valid pose reaches that the
-        walk's end-effector visited."""
+        """Fraction of the ``cells × cells`` table cells reached by 20,000 poses of
+        :meth:`~pclast_lite.envs.arm.PlanarArm.sample_valid` that the walk's end-effector
+        visited."""
         rng = np.random.default_rng(0)
         reachable = end_effector(self.arm.sample_valid(rng, 20_000))
         reach, _, _ = np.histogram2d(*reachable.T, bins=cells, range=[[0, 1], [0, 1]])

@@ -127,8 +127,8 @@ def test_step_reaches_the_requested_displacement_in_free_space():
 
 
 def test_the_pose_is_a_function_of_the_end_effector():
-    # Two walks that pass the same end-effector positions by different routes hold the same
-    # arm there: the null-space pull resolves the redundant joint, whatever the history.
+    # Whatever route a walk took, it holds the pose resolved afresh for its end-effector: the
+    # null-space pull resolves the redundant joint, whatever the history.
     poses, _ = _random_walk(ARM, 4000, seed=11)
     same = []
     for pose in poses[::50]:
@@ -145,7 +145,7 @@ def test_the_pose_is_a_function_of_the_end_effector():
     for pose in (other[-1], there[-1]):
         np.testing.assert_allclose(pose, ARM.pose_for(end_effector(pose)), atol=1e-4)
     for outside in ([0.5, 0.0], [0.01, 0.5], [0.03, 0.97]):
-        with pytest.raises(ValueError, match="not reachable"):
+        with pytest.raises(ValueError, match="has no resolved pose"):
             ARM.pose_for(outside)
     with pytest.raises(ValueError, match="end-effector position"):
         ARM.pose_for([0.5])

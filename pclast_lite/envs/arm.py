@@ -18,8 +18,7 @@ end-effector. Ours is a three-link planar arm with the same interface:
   the table, a function of the end-effector alone (notebook 08 measures how nearly), as
   Sawyer-Reach's arm, whose joints follow a motion-capture target, behaves. Without it the
   posture drifts with the walk's history: two images of the same end-effector show different
-  arms, the goal image asks for a posture that no end-effector move controls, and the planner
-  stalls;
+  arms, and a goal image may ask for a posture that no end-effector move controls;
 * the move is checked along the way in :data:`SWEEP_CHECKS`
   equal steps of ``q``: a pose whose end-effector leaves the table, whose joints leave the
   square, or whose links touch each other or an obstacle ends the move at the last valid pose;
@@ -29,8 +28,8 @@ end-effector. Ours is a three-link planar arm with the same interface:
 The joints follow kinematically, not by pymunk motors driving dynamic bodies, by measurement
 (``python -m pclast_lite.bench arm``, ``results/bench/arm.json``): motors that track the same
 poses cost several times as much per step and, with few physics sub-steps, miss them by a
-visible fraction of the success radius; the kinematic step lands on its target (to 1e-6) or on
-the last valid pose of the move.
+visible fraction of the success radius; the kinematic step lands on its target (to 1e-6)
+unless a joint limit holds it short, or on the last valid pose of the move.
 
 :func:`render_arm` draws batches of poses as ``uint8`` images ``(n, 3, 84, 84)``: grey table,
 dark obstacles, three coloured links, black joints and a yellow end-effector
@@ -82,7 +81,8 @@ IK_ITERATIONS = 40
 """Most damped least squares iterations per step."""
 
 IK_TOLERANCE = 1e-6
-"""The iterations stop when the end-effector is this close to its target."""
+"""The end-effector's distance to its target below which the iterations may stop (once the
+posture has settled too, :data:`POSTURE_TOLERANCE`)."""
 
 POSTURE = (math.pi / 2, 0.8, 0.8)
 """The preferred pose ``q_rest`` of the self-motion: shoulder upright, elbow and wrist bent by
@@ -199,7 +199,7 @@ class PlanarArm:
             *(f"{lo:.4f}:{hi:.4f}" for lo, hi in JOINT_LIMITS),
             f"dls{DAMPING:g}x{IK_ITERATIONS}s{SWEEP_CHECKS}",
             "rest" + ",".join(f"{v:.4f}" for v in POSTURE),
-            f"t{POSTURE_TOLERANCE:g}m{POSTURE_STEP:g}",
+            f"t{IK_TOLERANCE:g},{POSTURE_TOLERANCE:g}m{POSTURE_STEP:g}r{RESOLVE_ITERATIONS}",
             *(",".join(f"{v:g}" for v in box) for box in self.obstacles),
         ]
         return "arm-" + "-".join(parts)
@@ -303,10 +303,12 @@ class PlanarArm:
         target = as_real_array(effector, (2,), "end-effector position (x, y)")
         poses, resolved = self._resolve(target[None])
         if not (resolved[0] and self._valid(tuple(poses[0].tolist()))):
+            low, high = TABLE_MARGIN, 1.0 - TABLE_MARGIN
             raise ValueError(
-                f"end-effector position {tuple(target.tolist())} is not reachable in a valid "
-                f"pose: it must lie on the table within {TABLE_MARGIN} of its edges and within "
-                "the arm's reach"
+                f"end-effector position {tuple(target.tolist())} has no resolved pose: accepted "
+                f"are positions in [{low:g}, {high:g}]² within the arm's reach where the posture "
+                "settles (it may not near the base or at full stretch) and no link touches "
+                "another or an obstacle"
             )
         return poses[0]
 
@@ -351,8 +353,9 @@ class PlanarArm:
             pull = 0.0
             if norm2 > 1e-12:
                 pull = (n1 * (r1 - q[0]) + n2 * (r2 - q[1]) + n3 * (r3 - q[2])) / norm2
-                # A bounded pull: the self-motion is a swing of the whole arm, which the sweep
-                # checks must see in small steps rather than one jump.
+                # A bounded pull: the posture is approached over iterations and steps rather
+                # than in one swing of the whole arm, whose first-order null-space step would
+                # move the end-effector, and whose joint-space sweep would leave its path.
                 length = abs(pull) * math.sqrt(norm2)
                 if length > POSTURE_STEP:
                     pull *= POSTURE_STEP / length

@@ -6,8 +6,9 @@ end-effector position). The goal as an image, as the paper gives it, is
 :attr:`ArmReachEnv.goal_image` and ``info["goal_image"]`` after ``reset``: the arm drawn in the
 goal pose. Rewards, the success radius (0.03 in table units), the dense bands, termination and
 truncation are the shared goal-reaching rules (:mod:`pclast_lite.envs.goal_reach`), measured
-at the end-effector. ``reset`` draws the start and goal poses uniformly among the valid ones;
-``options`` may fix either as a pose ``(q1, q2, q3)``.
+at the end-effector. ``reset`` draws the start and goal poses with
+:meth:`~pclast_lite.envs.arm.PlanarArm.sample_valid`, in the arm's resolved posture; ``options``
+may fix either as a pose ``(q1, q2, q3)``.
 """
 
 from __future__ import annotations
@@ -46,7 +47,8 @@ class ArmReachEnv(GoalReachEnv):
         self.arm = PlanarArm(obstacles)
         image = spaces.Box(0, 255, shape=(3, IMAGE_SIZE, IMAGE_SIZE), dtype=np.uint8)
         super().__init__(image, reward_type, max_episode_steps, render_mode)
-        self._place(self.arm.pose_for(np.array([0.5, 0.7])))
+        # A placeholder until reset: a valid resolved pose whatever the obstacles.
+        self._place(self.arm.sample_valid(np.random.default_rng(0), 1)[0])
         self._place_goal(self._pose.copy())
 
     @property
