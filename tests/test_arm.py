@@ -226,6 +226,18 @@ def test_env_observation_and_end_effector_follow_the_pose_it_steps_to():
             obs, _ = env.reset()
 
 
+def test_env_builds_and_resets_with_an_obstacle_over_the_middle_of_the_table():
+    # The box covers where the resolved arm reaches (0.5, 0.7): construction must not depend on
+    # one fixed pose being free.
+    box = (0.35, 0.55, 0.65, 0.85)
+    env = ArmReachEnv(obstacles=(box,))
+    obs, _ = env.reset(seed=0)
+    assert env.arm.is_valid(env.pose) and env.arm.is_valid(env.goal_pose)
+    with pytest.raises(ValueError, match="has no resolved pose"):
+        env.arm.pose_for([0.5, 0.7])
+    assert obs["observation"].shape == (3, IMAGE_SIZE, IMAGE_SIZE)
+
+
 def test_env_reaches_a_goal_and_rewards_like_the_mazes():
     env = ArmReachEnv(reward_type="sparse")
     start = ARM.pose_for([0.5, 0.6])
