@@ -263,25 +263,24 @@ class PlanarArm:
         low, high = np.array(JOINT_LIMITS).T
         out = np.empty((n, 3))
         filled = 0
-        # Most of the joint box is valid and almost every end-effector there is resolved; a
-        # hundred rounds per pose is far beyond what it takes.
-        for _ in range(100 * n + 1000):
+        # Each round draws every pose still missing; most of the joint box is valid and almost
+        # every end-effector there is resolved, so a hundred rounds is far beyond what it takes.
+        for _ in range(100):
             if filled == n:
                 return out
             candidates = rng.uniform(low, high, size=(n - filled, 3))
             keep = [self._valid(tuple(c)) for c in candidates.tolist()]
             poses, resolved = self._resolve(end_effector(candidates[keep]))
-            for pose in poses[resolved].tolist():
-                if self._valid(tuple(pose)):
-                    out[filled] = pose
-                    filled += 1
+            for pose in poses[resolved]:
+                out[filled] = pose
+                filled += 1
         raise RuntimeError(
             "could not sample valid arm poses; are the obstacles covering the table?"
         )
 
     def _resolve(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`_solve` from :data:`POSTURE` for end-effector targets ``(n, 2)``: the poses
-        ``(n, 3)`` and whether each reached its target and came to rest."""
+        ``(n, 3)`` and whether each reached its target, came to rest and is valid."""
         poses = np.empty((len(targets), 3))
         resolved = np.empty(len(targets), dtype=bool)
         for i, (tx, ty) in enumerate(np.asarray(targets, dtype=np.float64).tolist()):
@@ -292,6 +291,7 @@ class PlanarArm:
             resolved[i] = (
                 math.hypot(ex - tx, ey - ty) < 10 * IK_TOLERANCE
                 and max(abs(u - v) for u, v in zip(again, q, strict=True)) < 10 * POSTURE_TOLERANCE
+                and self._valid(tuple(q))
             )
             poses[i] = q
         return poses, resolved
@@ -302,7 +302,7 @@ class PlanarArm:
         in a valid pose is a ``ValueError``."""
         target = as_real_array(effector, (2,), "end-effector position (x, y)")
         poses, resolved = self._resolve(target[None])
-        if not (resolved[0] and self._valid(tuple(poses[0].tolist()))):
+        if not resolved[0]:
             low, high = TABLE_MARGIN, 1.0 - TABLE_MARGIN
             raise ValueError(
                 f"end-effector position {tuple(target.tolist())} has no resolved pose: accepted "
