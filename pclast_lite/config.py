@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import asdict, dataclass, replace
-from typing import Any
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any, ClassVar
 
 from pclast_lite.envs.exo_maze import check_layout
 
@@ -28,6 +28,7 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
         "planning_data": {"num_transitions": 500_000},
         "planning_train": {"steps": 5000},
         "refine": {"forward_steps": 20_000, "inverse_steps": 5000},
+        "map_fit": {"steps": 5000},
         "forward_study": {"lengths": (5000, 20_000, 50_000), "design_steps": 20_000},
         "exo": {
             "walk_transitions": 200_000,
@@ -51,6 +52,7 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
         "planning_data": {"num_transitions": 500_000},
         "planning_train": {"steps": 5000},
         "refine": {"forward_steps": 3000, "inverse_steps": 3000},
+        "map_fit": {"steps": 500},
         "forward_study": {"lengths": (500, 1000, 3000), "design_steps": 500},
         "exo": {
             "walk_transitions": 30_000,
@@ -78,6 +80,9 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
 ENCODER_NAMES = ("compact", "mixer", "pooled", "cnn")
 """The accepted :attr:`ModelConfig.encoder` values."""
 
+CONTRASTIVE_TARGETS = ("psi", "phi")
+"""The accepted :attr:`ModelConfig.contrastive_on` values."""
+
 PROFILES = tuple(PROFILE_SIZES)
 """The accepted values of ``PCLAST_PROFILE``."""
 
@@ -97,9 +102,19 @@ def current_profile() -> str:
 class _Config:
     """Shared behaviour of the stage configurations."""
 
+    ADDED_LATER: ClassVar[tuple[str, ...]] = ()
+    """Fields added after results and caches were first recorded with this configuration:
+    :meth:`to_dict` leaves each out while it holds its default (the behaviour from before it
+    existed), so the committed records and the cache keys written before it stay valid; loading
+    a dict without it gives the default back."""
+
     def to_dict(self) -> dict[str, Any]:
-        """The fields as a JSON-ready dict."""
-        return asdict(self)  # type: ignore[call-overload]
+        """The fields as a JSON-ready dict (without :attr:`ADDED_LATER` fields at default)."""
+        values = asdict(self)  # type: ignore[call-overload]
+        for item in fields(self):  # type: ignore[arg-type]
+            if item.name in self.ADDED_LATER and values[item.name] == item.default:
+                del values[item.name]
+        return values
 
 
 @dataclass(frozen=True)
@@ -120,6 +135,8 @@ class DataConfig(_Config):
 @dataclass(frozen=True)
 class ModelConfig(_Config):
     """Architecture and loss weights of φ, f_AC, ψ, δ and the probe (paper Appendix)."""
+
+    ADDED_LATER: ClassVar[tuple[str, ...]] = ("contrastive_on",)
 
     encoder: str = "compact"
     """For the mazes' one-hot images ``compact`` (linear first layer; fast on CPU) or ``mixer``
@@ -155,12 +172,20 @@ class ModelConfig(_Config):
     d_m: int = 2
     """Positives are x_{t+d} with d ~ U(1, d_m) (paper eq. 5)."""
 
+    contrastive_on: str = "psi"
+    """``psi``: PCLaSt, eq. (5) fits a separate map ψ on φ(·).detach(); ``phi``: the paper's
+    Table 2 ablation, eq. (5) applied to φ itself (ψ is the identity and the loss reaches φ)."""
+
     forward_hidden: int = 512
     """Width of the three hidden layers of δ."""
 
     def __post_init__(self) -> None:
         if self.encoder not in ENCODER_NAMES:
             raise ValueError(f"encoder must be one of {ENCODER_NAMES}; got {self.encoder!r}")
+        if self.contrastive_on not in CONTRASTIVE_TARGETS:
+            raise ValueError(
+                f"contrastive_on must be one of {CONTRASTIVE_TARGETS}; got {self.contrastive_on!r}"
+            )
         for name in ("latent_dim", "k_max", "k_embedding", "inverse_hidden", "action_bins"):
             _positive_int(name, getattr(self, name))
         for name in ("map_hidden", "map_dim", "d_m", "forward_hidden"):
@@ -391,6 +416,66 @@ class RefineConfig(_Config):
         _positive_int("log_every", self.log_every)
         _non_negative_int("seed", self.seed)
         _positive_float("lr", self.lr)
+
+
+MAP_OBJECTIVES = ("contrastive", "quasimetric")
+"""The accepted :attr:`MapFitConfig.objective` values."""
+
+NEGATIVES = ("random", "hard")
+"""The accepted :attr:`MapFitConfig.negatives` values."""
+
+
+@dataclass(frozen=True)
+class MapFitConfig(_Config):
+    """A map ψ refitted on a trained, frozen φ (:mod:`pclast_lite.map_fit`; the ablations)."""
+
+    steps: int
+    """Adam steps (the joint training's ψ gets 5000)."""
+
+    objective: str = "contrastive"
+    """``contrastive``: the paper's eq. (3)-(6); ``quasimetric``: distances of at most one per
+    transition with random pairs pushed apart (beyond the paper, after QRL)."""
+
+    d_m: int = 2
+    """Contrastive positives are x_{t+d} with d ~ U(1, d_m) (paper eq. 5)."""
+
+    negatives: str = "random"
+    """Contrastive negatives: ``random`` (x_r, r uniform over the walk; the paper) or ``hard``
+    (of :attr:`hard_candidates` random states, the one ψ currently places closest)."""
+
+    hard_candidates: int = 8
+    """Random states a hard negative is chosen from."""
+
+    offset: float = 40.0
+    """Quasimetric: distances (in steps) beyond which random pairs are no longer pushed apart;
+    well above the longest shortest path of the mazes (about 11, 8 and 15 steps of 0.2 in
+    Hallway, Rooms and Spiral), so no true distance saturates."""
+
+    tolerance: float = 0.25
+    """Quasimetric: the constraint E[relu(d(x_t, x_{t+1}) − 1)²] ≤ tolerance² (QRL's ε)."""
+
+    batch_size: int = 512
+    """Anchors per step (the joint training's)."""
+
+    lr: float = 1e-3
+    """Initial learning rate; it decays to 0 on a cosine."""
+
+    seed: int = 0
+    """Seed of initialisation and batch sampling."""
+
+    log_every: int = 500
+    """Steps between two entries of the loss log."""
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "d_m", "hard_candidates", "batch_size", "log_every"):
+            _positive_int(name, getattr(self, name))
+        if self.objective not in MAP_OBJECTIVES:
+            raise ValueError(f"objective must be one of {MAP_OBJECTIVES}; got {self.objective!r}")
+        if self.negatives not in NEGATIVES:
+            raise ValueError(f"negatives must be one of {NEGATIVES}; got {self.negatives!r}")
+        for name in ("offset", "tolerance", "lr"):
+            _positive_float(name, getattr(self, name))
+        _non_negative_int("seed", self.seed)
 
 
 @dataclass(frozen=True)
@@ -836,6 +921,9 @@ class Settings:
     refine: RefineConfig
     """δ and the one-step inverse model refitted on the planning models' frozen φ."""
 
+    map_fit: MapFitConfig
+    """Maps ψ refitted on the planning models' frozen φ (the ablations)."""
+
     forward_study: ForwardStudyConfig
     """Notebook 04's study of refitted forward models."""
 
@@ -879,6 +967,7 @@ class Settings:
             planning_data=DataConfig(**sizes["planning_data"]),
             planning_train=TrainConfig(**sizes["planning_train"]),
             refine=RefineConfig(**sizes["refine"]),
+            map_fit=MapFitConfig(**sizes["map_fit"]),
             forward_study=ForwardStudyConfig(**sizes["forward_study"]),
             abstraction=AbstractionConfig(**sizes.get("abstraction", {})),
             planner=PlannerConfig(**sizes.get("planner", {})),

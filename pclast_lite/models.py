@@ -251,15 +251,25 @@ class InverseModel(nn.Module):
 
 
 class PclastMap(nn.Module):
-    """The PCLaSt map ψ: a 3-layer MLP with LeakyReLU, hidden 512 (paper Appendix).
+    """The PCLaSt map ψ: a 3-layer MLP with LeakyReLU, hidden 512 (paper Appendix), or the
+    identity (``identity=True``, :attr:`ModelConfig.contrastive_on` ``= "phi"``).
 
     Also holds α and β of the contrastive likelihood
     P(y = 1 | ŝ_A, ŝ_B) = σ(e^α − e^β ‖ψ(ŝ_A) − ψ(ŝ_B)‖²) (paper eq. 3-4).
     """
 
-    def __init__(self, latent_dim: int = 256, hidden_dim: int = 512, out_dim: int = 32) -> None:
+    def __init__(
+        self,
+        latent_dim: int = 256,
+        hidden_dim: int = 512,
+        out_dim: int = 32,
+        identity: bool = False,
+    ) -> None:
         super().__init__()
-        self.net = _mlp([latent_dim, hidden_dim, hidden_dim, out_dim])
+        # identity: Table 2's "φ + contrastive", where φ's own latents are the mapped states.
+        self.net = (
+            nn.Identity() if identity else _mlp([latent_dim, hidden_dim, hidden_dim, out_dim])
+        )
         self.alpha = nn.Parameter(torch.zeros(()))
         self.beta = nn.Parameter(torch.zeros(()))
 
@@ -330,7 +340,12 @@ class PclastModel(nn.Module):
             config.inverse_hidden,
             config.action_bins,
         )
-        self.map = PclastMap(config.latent_dim, config.map_hidden, config.map_dim)
+        self.map = PclastMap(
+            config.latent_dim,
+            config.map_hidden,
+            config.map_dim,
+            identity=config.contrastive_on == "phi",
+        )
         self.forward_model = ForwardModel(config.latent_dim, config.forward_hidden)
         self.probe = Probe(config.latent_dim)
 

@@ -36,7 +36,8 @@ from pclast_lite.progress import progress
 from pclast_lite.training import gaussian_nll, inverse_loss, planning_model
 
 SCHEMA_VERSION = 1
-"""Version of the refined-networks file layout."""
+"""Version of the file layout of networks fitted on a frozen φ (here and in
+:mod:`pclast_lite.map_fit`)."""
 
 
 def pixel_latents(model: PclastModel) -> torch.Tensor:
@@ -157,7 +158,7 @@ INVERSE_FIELDS = ("inverse_steps", "batch_size", "lr", "seed", "log_every")
 """The :class:`RefineConfig` fields f₁ depends on (its cache key)."""
 
 
-def _cached_network(
+def cached_network(
     path: Path,
     expect: dict[str, Any],
     empty: torch.nn.Module,
@@ -237,7 +238,7 @@ def get_refined(
     ):
         expect = {**base, name: {field: getattr(config, field) for field in fields}}
         path = cache_dir() / "refined" / f"{maze.name}-{name}-{json_sha256(expect)[:16]}.pt"
-        networks[name] = _cached_network(path, expect, empty.to(DEVICE), with_threads(fit))
+        networks[name] = cached_network(path, expect, empty.to(DEVICE), with_threads(fit))
     (delta, forward_log, forward_s), (one_step, inverse_log, inverse_s) = (
         networks["forward"],
         networks["inverse"],

@@ -6,7 +6,8 @@ Every step draws one batch of time indices t from the walk and uses it for all f
 * inverse (paper eq. 1-2): ``k ~ U(1, K_max)``; ``10 · ‖a_t − f_AC(φ(x_t), φ(x_{t+k}); k)‖²``
   plus ``0.01 ·`` cross-entropy of the binned action. The only loss whose gradient reaches φ.
 * contrastive map (paper eq. 3-6): positive ``x_{t+d}``, ``d ~ U(1, d_m)``, negative ``x_r``
-  with ``r`` uniform over the walk; ψ sees ``φ(·).detach()``.
+  with ``r`` uniform over the walk; ψ sees ``φ(·).detach()``. (The paper's Table 2 ablation,
+  ``ModelConfig.contrastive_on = "phi"``, applies it to φ itself instead, so it reaches φ.)
 * forward model (§3.4 and Appendix): Gaussian negative log-likelihood of
   ``φ(x_{t+1}).detach()`` under ``δ(φ(x_t).detach(), a_t)``.
 * probe: squared error of the true position from ``φ(x_t).detach()``.
@@ -143,12 +144,17 @@ def map_objective(
     """Paper eq. (6): the mean of eq. (5) over positives ``x_{t+d}`` and negatives ``x_r``.
 
     ``d ~ U(1, d_m)`` and ``r`` uniform over the walk come from :func:`sample_batch`;
-    ``anchor`` is ψ's input φ(x_t), detached, and the partners are encoded without gradient, so
-    L_ψ never reaches φ (paper §3.3: a contrastive φ could pick up exogenous noise).
+    ``anchor`` is ψ's input φ(x_t). For PCLaSt (``contrastive_on = "psi"``) it is detached and
+    the partners are encoded without gradient, so L_ψ never reaches φ (paper §3.3: a
+    contrastive φ could pick up exogenous noise). For Table 2's ``"phi"`` the anchor keeps its
+    gradient and the partners are encoded with theirs: the loss trains φ.
     """
-    with torch.no_grad():
-        s_pos = model.encode_at(dataset, t + d)
-        s_neg = model.encode_at(dataset, r)
+    if model.config.contrastive_on == "phi":
+        s_pos, s_neg = model.encode_at(dataset, t + d), model.encode_at(dataset, r)
+    else:
+        with torch.no_grad():
+            s_pos = model.encode_at(dataset, t + d)
+            s_neg = model.encode_at(dataset, r)
     return contrastive_loss(model.map, anchor, s_pos, s_neg)
 
 
@@ -220,10 +226,12 @@ def sample_batch(
 def training_step(
     model: PclastModel, dataset: TransitionDataset, batch: Batch
 ) -> tuple[torch.Tensor, dict[str, float]]:
-    """The joint loss of one batch (eq. 2 + eq. 6 + L_δ + probe); only eq. 2 reaches φ."""
+    """The joint loss of one batch (eq. 2 + eq. 6 + L_δ + probe); only eq. 2 reaches φ, and
+    eq. 6 too under Table 2's ``contrastive_on = "phi"``."""
     inv, s_t, log = inverse_objective(model, dataset, batch.t, batch.k)
     anchor = s_t.detach()
-    ctr, log_map = map_objective(model, dataset, anchor, batch.t, batch.d, batch.r)
+    map_anchor = s_t if model.config.contrastive_on == "phi" else anchor
+    ctr, log_map = map_objective(model, dataset, map_anchor, batch.t, batch.d, batch.r)
     with torch.no_grad():
         s_next = model.encode_at(dataset, batch.t + 1)
     a_t = torch.as_tensor(dataset.actions[batch.t], dtype=torch.float32, device=DEVICE)

@@ -89,6 +89,19 @@ def test_data_config_frozen_and_dict():
     assert config == DataConfig(10, 2)
 
 
+def test_a_field_added_later_is_recorded_only_away_from_its_default():
+    # ModelConfig.contrastive_on came after the committed records and caches: at its default
+    # (the behaviour they were made with) to_dict leaves it out, so their keys stay valid
+    from pclast_lite.config import ModelConfig
+
+    default, ablation = ModelConfig(), ModelConfig(contrastive_on="phi")
+    assert "contrastive_on" not in default.to_dict()
+    assert ablation.to_dict()["contrastive_on"] == "phi"
+    assert ModelConfig(**default.to_dict()) == default
+    assert ModelConfig(**ablation.to_dict()) == ablation
+    assert default.to_dict() != ablation.to_dict()
+
+
 def _draws(seed, env=None):
     generator = seed_everything(seed, env)
     out = {

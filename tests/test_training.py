@@ -316,6 +316,82 @@ def test_training_step_encoder_gradient_is_the_inverse_gradient(step_setup):
     assert total.item() == pytest.approx(inv.item() + parts, rel=1e-5)
 
 
+def test_contrastive_on_phi_trains_the_encoder_and_psi_is_the_identity(walk300):
+    # Table 2's "φ + contrastive": eq. (5) on φ itself. Its gradient reaches φ (all three
+    # encodings: anchor, positive and negative); the default's does not.
+    batch = sample_batch(len(walk300), _config(), 48, np.random.default_rng(0))
+    grads = {}
+    for target in ("psi", "phi"):
+        torch.manual_seed(0)
+        model = PclastModel(_config(contrastive_on=target))
+        model.train()
+        t = torch.as_tensor(batch.t)
+        anchor = model.encode_at(walk300, batch.t)
+        anchor = anchor if target == "phi" else anchor.detach()
+        loss, _ = training.map_objective(model, walk300, anchor, batch.t, batch.d, batch.r)
+        loss.backward()
+        grads[target] = [p.grad for p in model.encoder.parameters()]
+        if target == "phi":
+            latents = model.encode_at(walk300, t.numpy())
+            assert torch.equal(model.map(latents), latents)
+            assert list(model.map.net.parameters()) == []
+    assert all(g is None or torch.count_nonzero(g) == 0 for g in grads["psi"])
+    assert all(g is not None and torch.count_nonzero(g) > 0 for g in grads["phi"])
+
+
+def test_contrastive_on_phi_training_step_adds_the_map_gradient(step_setup):
+    # under "phi" the step's encoder gradient is the inverse loss's plus the contrastive one's
+    _, dataset, batch = step_setup
+    torch.manual_seed(0)
+    model = PclastModel(_config(contrastive_on="phi"))
+    model.train()
+    total, _ = training_step(model, dataset, batch)
+    total.backward()
+    from_total = [g.clone() for g in _encoder_grads(model)]
+
+    def encoder_grads(with_map):
+        model.zero_grad(set_to_none=True)
+        inv, s_t, _ = training.inverse_objective(model, dataset, batch.t, batch.k)
+        if with_map:
+            ctr, _ = training.map_objective(model, dataset, s_t, batch.t, batch.d, batch.r)
+            inv = inv + ctr
+        inv.backward()
+        return _encoder_grads(model)
+
+    both, inverse_only = encoder_grads(True), encoder_grads(False)
+    close = [
+        torch.allclose(a, b, rtol=1e-4, atol=1e-7) for a, b in zip(from_total, both, strict=True)
+    ]
+    assert all(close)
+    differ = [
+        not torch.allclose(a, b, rtol=1e-4, atol=1e-7)
+        for a, b in zip(from_total, inverse_only, strict=True)
+    ]
+    assert any(differ)
+
+
+def test_contrastive_on_is_validated():
+    with pytest.raises(ValueError, match="contrastive_on must be one of"):
+        ModelConfig(contrastive_on="both")
+
+
+def test_k_max_1_is_exactly_a_one_step_inverse_model(walk300):
+    # K_max = 1: every k is 1, so eq. (2) is eq. (1) on consecutive pairs (x_t, x_{t+1}), the
+    # one-step inverse model that pclast_lite.refine fits on a frozen φ
+    config = _config(k_max=1, d_m=1)
+    batch = sample_batch(len(walk300), config, 200, np.random.default_rng(3))
+    assert np.all(batch.k == 1)
+    torch.manual_seed(0)
+    model = PclastModel(config)
+    assert model.inverse.k_embedding.num_embeddings == 2
+    loss, s_t, _ = training.inverse_objective(model, walk300, batch.t, batch.k)
+    s_next = model.encode_at(walk300, batch.t + 1)
+    a_t = torch.as_tensor(walk300.actions[batch.t], dtype=torch.float32)
+    ones = torch.ones(len(batch.t), dtype=torch.long)
+    one_step, _ = inverse_loss(model.inverse, config, s_t, s_next, ones, a_t)
+    assert loss.item() == pytest.approx(one_step.item(), rel=1e-6)
+
+
 def test_training_step_parts_use_the_batch_indices(step_setup):
     # each logged part equals the loss recomputed from the states the batch names:
     # positives at t + d, negatives at r, the forward target at t + 1, the probe target at t
