@@ -52,7 +52,18 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
         "planning_data": {"num_transitions": 500_000},
         "planning_train": {"steps": 5000},
         "refine": {"forward_steps": 3000, "inverse_steps": 3000},
-        "map_fit": {"steps": 500},
+        "map_fit": {"steps": 200},
+        "ablation": {
+            "mazes": ("hallway",),
+            "cluster_counts": (8, 32),
+            "map_variants": ("joint", "quasimetric"),
+            "k_max_values": (10,),
+            "contrastive_targets": ("psi",),
+            "random_pairs": 500,
+            "local_pairs": 500,
+            "wall_pairs": 300,
+            "fragmentation_states": 20_000,
+        },
         "forward_study": {"lengths": (500, 1000, 3000), "design_steps": 500},
         "exo": {
             "walk_transitions": 30_000,
@@ -476,6 +487,109 @@ class MapFitConfig(_Config):
         for name in ("offset", "tolerance", "lr"):
             _positive_float(name, getattr(self, name))
         _non_negative_int("seed", self.seed)
+
+
+STUDIES = ("clusters", "maps", "kmax", "table2")
+"""The studies of the ablation sweep (:mod:`pclast_lite.ablations`), cheapest first."""
+
+MAP_VARIANTS: dict[str, dict[str, Any] | None] = {
+    "joint": None,
+    "dm1": {"d_m": 1},
+    "dm2": {},
+    "dm4": {"d_m": 4},
+    "dm8": {"d_m": 8},
+    "dm2-hard": {"negatives": "hard"},
+    "quasimetric": {"objective": "quasimetric"},
+}
+"""The maps the ``maps`` study compares: ``joint`` is the ψ trained with φ; every other is a ψ
+refitted on the frozen φ with ``Settings.map_fit`` changed by these fields."""
+
+
+@dataclass(frozen=True)
+class AblationConfig(_Config):
+    """The ablation sweep (paper §4.7, and a quasimetric map beyond it): its grid and the
+    measurements every run takes."""
+
+    mazes: tuple[str, ...] = ("hallway", "rooms", "spiral")
+    """Mazes of the grid."""
+
+    seeds: tuple[int, ...] = (0,)
+    """Training seeds of the grid (the paper: 3; one for cost, README "Deviations")."""
+
+    studies: tuple[str, ...] = STUDIES
+    """Which of :data:`STUDIES` the grid holds."""
+
+    cluster_counts: tuple[int, ...] = (8, 16, 32, 64, 128, 256)
+    """``clusters``: the 2-level planner's k (paper Fig. 9)."""
+
+    map_variants: tuple[str, ...] = tuple(MAP_VARIANTS)
+    """``maps``: the maps compared (names of :data:`MAP_VARIANTS`)."""
+
+    k_max_values: tuple[int, ...] = (1, 2, 5, 10, 20, 50)
+    """``kmax``: K_max of the multi-step inverse model (paper Fig. 8; 1 is a one-step model)."""
+
+    contrastive_targets: tuple[str, ...] = CONTRASTIVE_TARGETS
+    """``table2``: where eq. (5) is applied (paper Table 2: ψ on φ.detach(), or φ itself)."""
+
+    trained_planner: str = "paper"
+    """The planner that scores the models ``kmax`` and ``table2`` train: ``paper``
+    (:meth:`PlannerConfig.paper`, the joint networks, as the paper's Fig. 8 and Table 2) or
+    ``default`` (``Settings.planner``: refitted δ and f₁, about 40 more minutes per model)."""
+
+    random_pairs: int = 2000
+    """Uniform pairs of free positions for the Spearman correlation with the geodesic."""
+
+    local_pairs: int = 2000
+    """Pairs within :attr:`local_radius` of geodesic distance (the local Spearman)."""
+
+    local_radius: float = 0.3
+    """Largest geodesic distance of a local pair."""
+
+    wall_pairs: int = 1000
+    """Pairs closer than 0.15 whose straight segment crosses a wall (as in notebook 02)."""
+
+    fragmentation_states: int = 100_000
+    """Walk states clustered for the fragmentation (notebook 03's measure)."""
+
+    fragmentation_clusters: int = 16
+    """k of the k-means whose fragmentation is measured."""
+
+    def __post_init__(self) -> None:
+        if not self.mazes or not self.seeds:
+            raise ValueError("mazes and seeds must each name at least one entry")
+        for seed in self.seeds:
+            _non_negative_int("seeds entry", seed)
+        unknown = [s for s in self.studies if s not in STUDIES]
+        if unknown or not self.studies:
+            raise ValueError(f"studies must be taken from {STUDIES}; got {self.studies!r}")
+        for k in self.cluster_counts:
+            if not isinstance(k, int) or k < 2:
+                raise ValueError(f"cluster_counts must be ints >= 2; got {self.cluster_counts!r}")
+        for name in self.map_variants:
+            if name not in MAP_VARIANTS:
+                raise ValueError(
+                    f"map_variants must be taken from {list(MAP_VARIANTS)}; got {name!r}"
+                )
+        for k in self.k_max_values:
+            _positive_int("k_max_values entry", k)
+        for target in self.contrastive_targets:
+            if target not in CONTRASTIVE_TARGETS:
+                raise ValueError(
+                    f"contrastive_targets must be taken from {CONTRASTIVE_TARGETS}; got {target!r}"
+                )
+        for name in (
+            "random_pairs",
+            "local_pairs",
+            "wall_pairs",
+            "fragmentation_states",
+            "fragmentation_clusters",
+        ):
+            _positive_int(name, getattr(self, name))
+        _positive_float("local_radius", self.local_radius)
+        if self.trained_planner not in ("paper", "default"):
+            raise ValueError(
+                f"trained_planner must be 'paper' or 'default'; got {self.trained_planner!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -924,6 +1038,9 @@ class Settings:
     map_fit: MapFitConfig
     """Maps ψ refitted on the planning models' frozen φ (the ablations)."""
 
+    ablation: AblationConfig
+    """The ablation sweep's grid and measurements (:mod:`pclast_lite.ablations`)."""
+
     forward_study: ForwardStudyConfig
     """Notebook 04's study of refitted forward models."""
 
@@ -968,6 +1085,7 @@ class Settings:
             planning_train=TrainConfig(**sizes["planning_train"]),
             refine=RefineConfig(**sizes["refine"]),
             map_fit=MapFitConfig(**sizes["map_fit"]),
+            ablation=AblationConfig(**sizes.get("ablation", {})),
             forward_study=ForwardStudyConfig(**sizes["forward_study"]),
             abstraction=AbstractionConfig(**sizes.get("abstraction", {})),
             planner=PlannerConfig(**sizes.get("planner", {})),

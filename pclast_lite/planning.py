@@ -125,11 +125,27 @@ def evaluate_rows(
     walk; every row runs on the same :func:`~pclast_lite.harness.evaluation_set` with
     ``settings.planner`` and is seeded with ``training_seed``.
     """
+    dataset = get_dataset(maze, settings.planning_data)
+    model, refined = planner_networks(maze, training_seed, settings, dataset)
+    return score_rows(model, refined, dataset, rows, settings, training_seed)
+
+
+def score_rows(
+    model: PclastModel,
+    refined: RefinedNetworks | None,
+    dataset: TransitionDataset,
+    rows: list[str],
+    settings: Settings,
+    seed: int,
+) -> RowResults:
+    """Score the planner ``rows`` of a given ``model`` (and its ``refined`` networks, if
+    ``settings.planner`` plans with them) on the harness's pairs of ``dataset``'s maze: the
+    hierarchy (``settings.abstraction``) is built over ψ of its walk and every row is seeded
+    with ``seed``. :func:`evaluate_rows` with the planning model; the ablations with others."""
     unknown = [row for row in rows if row not in PLANNER_ROWS]
     if unknown:
         raise ValueError(f"unknown planner rows {unknown}; accepted: {list(PLANNER_ROWS)}")
-    dataset = get_dataset(maze, settings.planning_data)
-    model, refined = planner_networks(maze, training_seed, settings, dataset)
+    maze = dataset.maze
     hierarchy = build_hierarchy(mapped_walk(model, dataset), settings.abstraction)
     pairs = evaluation_set(maze, settings.eval)
     long = dataclasses.replace(pairs, budgets=np.maximum(pairs.budgets, LONG_BUDGET))
@@ -137,7 +153,7 @@ def evaluate_rows(
     for row in rows:
         cost, levels = PLANNER_ROWS[row]
         planner = Planner(
-            model, settings.planner, hierarchy, levels, cost, seed=training_seed, refined=refined
+            model, settings.planner, hierarchy, levels, cost, seed=seed, refined=refined
         )
         episodes, timing = evaluate(planner, long)
         standard, summary = summarize_row(episodes, pairs, model, hierarchy if levels > 1 else None)

@@ -14,6 +14,12 @@ into :func:`results_folder` (``results/table1/`` in the default profile).
 * **Parallel**: joblib workers, each single-threaded. The ``Parallel`` call takes its backend from
   the caller's ``joblib.parallel_config``, so the same sweep runs on a Ray cluster unchanged
   (README, "Running the sweep on several machines").
+
+The record machinery (:func:`run_one`, :func:`load_record`, :func:`is_finished`,
+:func:`run_sweep`, :func:`status`) serves any grid whose runs provide what :class:`Run` does:
+``run_id``, ``row``, ``maze``, ``seed``, ``cost_rank``, ``folder(settings)``,
+``record_config(settings, dataset_sha256)`` and ``execute(settings, dataset)``;
+:mod:`pclast_lite.ablations` is the other one.
 """
 
 from __future__ import annotations
@@ -132,6 +138,24 @@ class Run:
             if v == (self.method, self.representation, self.reward)
         )
 
+    @property
+    def cost_rank(self) -> int:
+        """Smaller runs longer; the sweep starts the longest first."""
+        return _COST_RANK.get((self.method, self.representation), 2)
+
+    @staticmethod
+    def folder(settings: Settings) -> Path:
+        """Where this grid's records live (:func:`results_folder`)."""
+        return results_folder(settings)
+
+    def record_config(self, settings: Settings, dataset_sha256: str) -> dict[str, Any]:
+        """What the run's result depends on (:func:`run_config`)."""
+        return run_config(self, settings, dataset_sha256)
+
+    def execute(self, settings: Settings, dataset: TransitionDataset) -> dict[str, Any]:
+        """Train and score the run (:func:`execute`)."""
+        return execute(self, settings, dataset)
+
 
 def table1_runs(
     settings: Settings,
@@ -245,7 +269,7 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def _new_record(run: Run, profile: str) -> dict[str, Any]:
+def _new_record(run: Any, profile: str) -> dict[str, Any]:
     return {
         "schema_version": SCHEMA_VERSION,
         "run_id": run.run_id,
@@ -268,21 +292,23 @@ def _write_record(record: dict[str, Any], folder: Path) -> dict[str, Any]:
     return record
 
 
-def run_one(run: Run, settings: Settings, folder: Path | None = None) -> dict[str, Any]:
-    """Execute ``run`` and write its record (``ok`` or ``failed``) atomically; return it.
+def run_one(run: Any, settings: Settings, folder: Path | None = None) -> dict[str, Any]:
+    """Execute ``run`` (a :class:`Run` or another grid's run, see the module docstring) and
+    write its record (``ok`` or ``failed``) atomically into ``folder`` (default: its grid's);
+    return it.
 
     The run uses one torch thread wherever it executes, so that a record does not depend on
     whether it came from a worker or from this process. Its walk is loaded once and serves the
     configuration's checksum, the representation model and the learner.
     """
-    folder = results_folder(settings) if folder is None else folder
+    folder = run.folder(settings) if folder is None else folder
     start = time.perf_counter()
     record = _new_record(run, settings.profile)
     try:
         with one_thread():
             dataset = get_dataset(run.maze, settings.planning_data)
-            record["config"] = run_config(run, settings, dataset.sha256)
-            record.update(execute(run, settings, dataset))
+            record["config"] = run.record_config(settings, dataset.sha256)
+            record.update(run.execute(settings, dataset))
         record["status"] = "ok"
     except Exception:  # one failed run must not stop the sweep
         record["status"] = "failed"
@@ -295,8 +321,9 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
-def load_record(path: str | Path) -> dict[str, Any]:
-    """Read and validate one run record (schema version, keys, checksum)."""
+def load_record(path: str | Path, run_type: type = Run) -> dict[str, Any]:
+    """Read and validate one run record (schema version, keys, checksum) of ``run_type``'s
+    grid."""
     path = Path(path)
     try:
         record = json.loads(path.read_text(encoding="utf-8"))
@@ -317,7 +344,7 @@ def load_record(path: str | Path) -> dict[str, Any]:
     if record["status"] not in ("ok", "failed"):
         raise ValueError(f"{path}: status must be 'ok' or 'failed'; got {record['status']!r}")
     try:
-        run = Run(**record["run"])
+        run = run_type(**record["run"])
     except (TypeError, ValueError) as error:
         raise ValueError(f"{path}: the record's run is malformed ({error})") from error
     if (record["run_id"], record["seed"]) != (run.run_id, run.seed):
@@ -350,7 +377,7 @@ def load_record(path: str | Path) -> dict[str, Any]:
     return record
 
 
-def is_finished(run: Run, settings: Settings, folder: Path, dataset_sha256: str) -> bool:
+def is_finished(run: Any, settings: Settings, folder: Path, dataset_sha256: str) -> bool:
     """True when ``run`` has a valid ``ok`` record with its current configuration in ``folder``.
 
     ``dataset_sha256`` is the checksum of the run's walk, as for :func:`run_config`.
@@ -359,13 +386,13 @@ def is_finished(run: Run, settings: Settings, folder: Path, dataset_sha256: str)
     if not path.is_file():
         return False
     try:
-        record = load_record(path)
+        record = load_record(path, type(run))
     except ValueError:
         return False
     # The file name alone proves nothing: a record copied or renamed from another run, or
     # written in another profile, is not this run's.
     same_run = record["run"] == asdict(run) and record["profile"] == settings.profile
-    current = record["config"] == _jsonable(run_config(run, settings, dataset_sha256))
+    current = record["config"] == _jsonable(run.record_config(settings, dataset_sha256))
     return same_run and record["status"] == "ok" and current
 
 
@@ -375,7 +402,7 @@ def walk_checksums(mazes: list[str], settings: Settings) -> dict[str, str]:
 
 
 def run_sweep(
-    runs: list[Run], settings: Settings, folder: Path | None = None, n_jobs: int = 1
+    runs: list[Any], settings: Settings, folder: Path | None = None, n_jobs: int = 1
 ) -> list[dict[str, Any]]:
     """Run every unfinished run of ``runs`` (``n_jobs`` workers); return all their records.
 
@@ -383,10 +410,12 @@ def run_sweep(
     memory, killed), the pool stops; every run it left without a fresh record then gets a
     ``failed`` record naming the cause, so the next call retries them like any failed run.
     """
-    folder = results_folder(settings) if folder is None else folder
+    if not runs:
+        return []
+    folder = runs[0].folder(settings) if folder is None else folder
     checksums = walk_checksums([run.maze for run in runs], settings)
     todo = [r for r in runs if not is_finished(r, settings, folder, checksums[r.maze])]
-    todo.sort(key=lambda r: _COST_RANK.get((r.method, r.representation), 2))
+    todo.sort(key=lambda r: r.cost_rank)
     started = time.time()
     try:
         run_parallel(run_one, [(run, settings, folder) for run in todo], n_jobs)
@@ -398,11 +427,11 @@ def run_sweep(
                 record = _new_record(run, settings.profile)
                 record.update(status="failed", seconds=0.0, error=f"the sweep stopped: {error}")
                 _write_record(record, folder)
-    return [load_record(folder / f"{run.run_id}.json") for run in runs]
+    return [load_record(folder / f"{run.run_id}.json", type(run)) for run in runs]
 
 
-def status(runs: list[Run], folder: Path) -> dict[str, dict[str, int]]:
-    """Per Table 1 row: how many of ``runs`` have an ``ok`` record, a ``failed`` one, or none.
+def status(runs: list[Any], folder: Path) -> dict[str, dict[str, int]]:
+    """Per row of the grid: how many of ``runs`` have an ``ok`` record, a ``failed`` one, or none.
 
     It reads the records only (no dataset, model or configuration is built), so it answers at
     once on an empty cache; ``invalid`` counts records that fail validation. Whether an ``ok``
@@ -416,7 +445,7 @@ def status(runs: list[Run], folder: Path) -> dict[str, dict[str, int]]:
             row["missing"] += 1
             continue
         try:
-            record = load_record(path)
+            record = load_record(path, type(run))
         except ValueError:
             row["invalid"] += 1
             continue
@@ -424,7 +453,8 @@ def status(runs: list[Run], folder: Path) -> dict[str, dict[str, int]]:
     return counts
 
 
-def _print_status(counts: dict[str, dict[str, int]], folder: Path) -> None:
+def print_status(counts: dict[str, dict[str, int]], folder: Path) -> None:
+    """Print :func:`status`'s counts as a table, one line per row and a total."""
     columns = ("ok", "failed", "invalid", "missing")
     print(f"records in {folder}")
     print(f"{'row':24}" + "".join(f"{c:>9}" for c in columns))
@@ -457,10 +487,16 @@ def _main(argv: list[str] | None = None) -> int:
     )
     folder = results_folder(settings)
     if args.command == "status":
-        _print_status(status(runs, folder), folder)
+        print_status(status(runs, folder), folder)
         return 0
+    return run_and_report(runs, settings, folder, args.jobs)
+
+
+def run_and_report(runs: list[Any], settings: Settings, folder: Path, n_jobs: int) -> int:
+    """:func:`run_sweep`, then print how many runs are ok and name the failed ones; the exit
+    code of the command lines (1 if any run failed)."""
     start = time.perf_counter()
-    records = run_sweep(runs, settings, folder, n_jobs=args.jobs)
+    records = run_sweep(runs, settings, folder, n_jobs=n_jobs)
     failed = [r["run_id"] for r in records if r["status"] != "ok"]
     seconds = time.perf_counter() - start
     print(f"{len(records) - len(failed)} of {len(records)} runs ok in {seconds:.0f} s")
