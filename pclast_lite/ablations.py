@@ -45,8 +45,7 @@ from pclast_lite.config import (
     Settings,
 )
 from pclast_lite.data import TransitionDataset
-from pclast_lite.envs.maze import PRESETS, Maze
-from pclast_lite.geometry import GeodesicOracle
+from pclast_lite.envs.maze import PRESETS
 from pclast_lite.harness import oracle as geodesic_oracle
 from pclast_lite.map_fit import get_fitted_map
 from pclast_lite.models import PclastModel
@@ -92,10 +91,7 @@ class AblationRun:
         accepted = _accepted_values(self.study)
         if not accepted(self.value):
             raise ValueError(f"{self.value!r} is not a value of study {self.study!r}")
-        if self.maze not in PRESETS:
-            raise ValueError(f"maze must be one of {sorted(PRESETS)}; got {self.maze!r}")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative int; got {self.seed!r}")
+        sweep.check_maze_and_seed(self.maze, self.seed)
 
     @property
     def run_id(self) -> str:
@@ -220,8 +216,8 @@ def run_config(run: AblationRun, settings: Settings, dataset_sha256: str) -> dic
     :func:`pclast_lite.sweep.run_config`)."""
     changed = run_settings(run, settings)
     measures = {k: v for k, v in settings.ablation.to_dict().items() if k not in _GRID_FIELDS}
-    evaluation = {k: v for k, v in settings.eval.to_dict().items() if k not in ("mazes",)}
-    evaluation.pop("training_seeds")
+    grid = ("mazes", "training_seeds")
+    evaluation = {k: v for k, v in settings.eval.to_dict().items() if k not in grid}
     config: dict[str, Any] = {
         "measures": measures,
         "model": changed.model.to_dict(),
@@ -248,25 +244,6 @@ def run_config(run: AblationRun, settings: Settings, dataset_sha256: str) -> dic
 # ---------------------------------------------------------------------------------------------
 
 
-def local_pairs(
-    maze: Maze, oracle: GeodesicOracle, rng: np.random.Generator, n: int, radius: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` pairs of free positions at most ``radius`` apart along the geodesic (drawn within
-    ``radius`` in straight line, kept where the geodesic agrees)."""
-    found_a, found_b = np.empty((0, 2)), np.empty((0, 2))
-    while len(found_a) < n:
-        a = maze.sample_free(rng, 4 * n)
-        angle = rng.uniform(0, 2 * np.pi, len(a))
-        length = radius * np.sqrt(rng.uniform(0, 1, len(a)))
-        b = a + length[:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=1)
-        free = maze.is_free(b)
-        a, b = a[free], b[free]
-        near = oracle.distance(a, b) <= radius
-        found_a = np.concatenate([found_a, a[near]])
-        found_b = np.concatenate([found_b, b[near]])
-    return found_a[:n], found_b[:n]
-
-
 def map_measures(
     model: PclastModel, dataset: TransitionDataset, settings: Settings, seed: int
 ) -> dict[str, float]:
@@ -276,7 +253,7 @@ def map_measures(
     oracle, rng = geodesic_oracle(maze), np.random.default_rng(seed)
     pairs = {
         "random": metrics.sample_pairs(maze, rng, config.random_pairs),
-        "local": local_pairs(maze, oracle, rng, config.local_pairs, config.local_radius),
+        "local": metrics.local_pairs(maze, oracle, rng, config.local_pairs, config.local_radius),
     }
     if len(maze.interior_segments):
         pairs["wall"] = metrics.sample_pairs(maze, rng, config.wall_pairs, across_wall=True)

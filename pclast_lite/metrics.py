@@ -14,6 +14,7 @@ the figures show:
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import lru_cache
 
 import numpy as np
@@ -109,13 +110,44 @@ def sample_pairs(
         return maze.sample_free(rng, n), maze.sample_free(rng, n)
     if len(maze.interior_segments) == 0:
         raise ValueError(f"maze {maze.name!r} has no interior walls, so no pair crosses one")
+    return _nearby_pairs(
+        maze,
+        rng,
+        n,
+        radius,
+        lambda a, b: maze.is_free(b) & segments_intersect(a, b, maze.interior_segments),
+    )
+
+
+def local_pairs(
+    maze: Maze, oracle: GeodesicOracle, rng: np.random.Generator, n: int, radius: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` pairs of free positions at most ``radius`` apart along the geodesic (drawn within
+    ``radius`` in straight line, kept where the geodesic agrees)."""
+
+    def near(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        keep = maze.is_free(b)
+        keep[keep] = oracle.distance(a[keep], b[keep]) <= radius
+        return keep
+
+    return _nearby_pairs(maze, rng, n, radius, near)
+
+
+def _nearby_pairs(
+    maze: Maze,
+    rng: np.random.Generator,
+    n: int,
+    radius: float,
+    keep: Callable[[np.ndarray, np.ndarray], np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    # b uniform in the disc of ``radius`` around a free a; ``keep(a, b)`` masks the pairs kept.
     found_a, found_b = np.empty((0, 2)), np.empty((0, 2))
     while len(found_a) < n:
         a = maze.sample_free(rng, 4 * n)
         angle = rng.uniform(0, 2 * np.pi, len(a))
         length = radius * np.sqrt(rng.uniform(0, 1, len(a)))
         b = a + length[:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=1)
-        ok = maze.is_free(b) & segments_intersect(a, b, maze.interior_segments)
+        ok = keep(a, b)
         found_a = np.concatenate([found_a, a[ok]])
         found_b = np.concatenate([found_b, b[ok]])
     return found_a[:n], found_b[:n]

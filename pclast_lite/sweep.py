@@ -92,6 +92,16 @@ RECORD_KEYS = (
 """The keys every run record has."""
 
 
+def check_maze_and_seed(maze: str, seed: int) -> None:
+    """Raise a ValueError unless ``maze`` is a preset's exact name and ``seed`` a non-negative
+    int (the fields every grid's runs share)."""
+    if maze not in PRESETS:
+        # Exact names only: "Hallway" would otherwise make a second record of the same run.
+        raise ValueError(f"maze must be one of {sorted(PRESETS)}; got {maze!r}")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"seed must be a non-negative int; got {seed!r}")
+
+
 @dataclass(frozen=True)
 class Run:
     """One cell of the grid: a Table 1 row on one maze with one seed."""
@@ -118,11 +128,7 @@ class Run:
             raise ValueError(
                 f"(method, representation, reward) {row} is not a Table 1 row; accepted: {accepted}"
             )
-        if self.maze not in PRESETS:
-            # Exact names only: "Hallway" would otherwise make a second record of the same run.
-            raise ValueError(f"maze must be one of {sorted(PRESETS)}; got {self.maze!r}")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative int; got {self.seed!r}")
+        check_maze_and_seed(self.maze, self.seed)
 
     @property
     def run_id(self) -> str:

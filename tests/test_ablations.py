@@ -125,7 +125,7 @@ def test_the_default_values_share_the_planning_model_and_the_grid_does_not_enter
 def test_local_pairs_are_within_the_geodesic_radius():
     maze = pl.get_maze("spiral")
     oracle = pl.GeodesicOracle(maze)
-    a, b = ablations.local_pairs(maze, oracle, np.random.default_rng(0), 300, 0.3)
+    a, b = pl.metrics.local_pairs(maze, oracle, np.random.default_rng(0), 300, 0.3)
     assert a.shape == b.shape == (300, 2)
     assert maze.is_free(a).all() and maze.is_free(b).all()
     assert (oracle.distance(a, b) <= 0.3).all()
