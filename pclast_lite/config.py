@@ -55,10 +55,11 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
         "map_fit": {"steps": 200},
         "ablation": {
             "mazes": ("hallway",),
+            # table2's "psi" would repeat kmax 10's run: the same model scored by the same planner.
+            "studies": ("clusters", "maps", "kmax"),
             "cluster_counts": (8, 32),
             "map_variants": ("joint", "quasimetric"),
             "k_max_values": (10,),
-            "contrastive_targets": ("psi",),
             "random_pairs": 500,
             "local_pairs": 500,
             "wall_pairs": 300,
