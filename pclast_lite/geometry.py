@@ -221,7 +221,12 @@ class GeodesicOracle:
         return field.reshape(GRID_SIZE, GRID_SIZE)
 
     def _pairwise(
-        self, graph: csr_matrix, a: np.ndarray, b: np.ndarray, unweighted: bool
+        self,
+        graph: csr_matrix,
+        a: np.ndarray,
+        b: np.ndarray,
+        unweighted: bool,
+        limit: float = np.inf,
     ) -> np.ndarray:
         node_a, _ = self.anchor(a)
         node_b, _ = self.anchor(b)
@@ -229,20 +234,32 @@ class GeodesicOracle:
         sources, inverse = np.unique(node_a, return_inverse=True)
         for start in range(0, len(sources), _CHUNK):
             chunk = sources[start : start + _CHUNK]
-            dist = shortest_path(graph, directed=False, unweighted=unweighted, indices=chunk)
+            if unweighted:
+                dist = shortest_path(graph, directed=False, unweighted=True, indices=chunk)
+            else:
+                # A finite limit stops each search there: nodes farther away come back as inf.
+                dist = dijkstra(graph, directed=False, indices=chunk, limit=limit)
             mask = (inverse >= start) & (inverse < start + len(chunk))
             out[mask] = dist[inverse[mask] - start, node_b[mask]]
         return out
 
-    def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Geodesic distance between positions ``a[i]`` and ``b[i]``, shape ``(n,)``."""
+    def distance(self, a: np.ndarray, b: np.ndarray, limit: float = np.inf) -> np.ndarray:
+        """Geodesic distance between positions ``a[i]`` and ``b[i]``, shape ``(n,)``.
+
+        With a finite ``limit`` every distance up to ``limit`` is exact and a longer one may
+        come back as ``inf``: the grid searches stop at ``limit``, which is much faster when
+        only near pairs matter.
+        """
         a = self._check_points(a, "a")
         b = self._check_points(b, "b")
         if a.shape != b.shape:
             raise ValueError(f"a and b must have the same shape; got {a.shape} and {b.shape}")
+        if not limit > 0:
+            raise ValueError(f"limit must be a positive distance (or inf); got {limit!r}")
         _, link_a = self.anchor(a)
         _, link_b = self.anchor(b)
-        via_grid = link_a + self._pairwise(self.graph, a, b, unweighted=False) + link_b
+        grid = self._pairwise(self.graph, a, b, unweighted=False, limit=limit)
+        via_grid = link_a + grid + link_b
         straight = np.linalg.norm(a - b, axis=1)
         return np.where(self._straight(a, b), straight, np.maximum(via_grid, straight))
 

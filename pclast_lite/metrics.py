@@ -127,7 +127,7 @@ def local_pairs(
 
     def near(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         keep = maze.is_free(b)
-        keep[keep] = oracle.distance(a[keep], b[keep]) <= radius
+        keep[keep] = oracle.distance(a[keep], b[keep], limit=radius) <= radius
         return keep
 
     return _nearby_pairs(maze, rng, n, radius, near)

@@ -147,3 +147,24 @@ def test_mismatched_shapes_raise(open_oracle):
         open_oracle.distance(np.array([[0.1, 0.5], [0.2, 0.5]]), np.array([[0.3, 0.5]]))
     with pytest.raises(ValueError, match="same shape"):
         open_oracle.optimal_steps(np.array([[0.1, 0.5], [0.2, 0.5]]), np.array([[0.3, 0.5]]))
+
+
+def test_distance_limit_keeps_near_distances_exact(hallway_oracle):
+    rng = np.random.default_rng(3)
+    a = HALLWAY.sample_free(rng, 400)
+    b = a + rng.uniform(-0.3, 0.3, a.shape)
+    free = HALLWAY.is_free(b)
+    a, b = a[free], b[free]
+    exact = hallway_oracle.distance(a, b)
+    limited = hallway_oracle.distance(a, b, limit=0.2)
+    near = exact <= 0.2
+    assert 50 < near.sum() < len(a)  # both kinds of pair are present
+    np.testing.assert_array_equal(limited[near], exact[near])
+    assert np.all(limited[~near] > 0.2)
+    assert np.isinf(limited[~near]).any()  # the searches did stop early
+
+
+@pytest.mark.parametrize("limit", [0.0, -1.0, float("nan")])
+def test_distance_bad_limit_raises(hallway_oracle, limit):
+    with pytest.raises(ValueError, match="limit must be a positive distance"):
+        hallway_oracle.distance(np.array([0.1, 0.5]), np.array([0.2, 0.5]), limit=limit)

@@ -159,3 +159,64 @@ def test_readme_arm_section_quotes_notebook_08():
     assert f"{metrics['probe']['rmse_percent_of_width']:.1f} % of the width" in section
     random_cells = _row(section, "random actions")
     assert random_cells[0].startswith(f"{planner['random actions']['success_rate']:.0f} %")
+
+
+def test_readme_ablation_tables_quote_notebook_09():
+    metrics = _results("09_ablations")["metrics"]
+    section = _section("### Ablations (notebook 09)")
+
+    def cells(study: str, value: str, text) -> list[str]:
+        found = (metrics[study].get(f"{value} | {maze}") for maze in MAZES)
+        return ["-" if m is None else text(m) for m in found]
+
+    maps = {"joint": "joint ψ (paper)", "dm1": "d_m 1", "dm2": "d_m 2", "dm4": "d_m 4"}
+    maps |= {"dm8": "d_m 8", "dm2-hard": "d_m 2, hard negatives", "quasimetric": "quasimetric"}
+    for value, name in maps.items():
+        assert _row(section, name) == cells(
+            "maps",
+            value,
+            lambda m: (
+                f"{m['spearman_random']:.3f} / {m['spearman_local']:.3f} / "
+                f"{m['spearman_wall']:.3f}; {m['success_rate']:.0f} / {m['spl']:.2f}"
+            ),
+        ), name
+    for k in (1, 2, 5, 10, 20, 50):
+        assert _row(section, f"K_max {k}") == cells(
+            "kmax",
+            str(k),
+            lambda m: f"{m['probe_rmse_px']:.2f} px; {m['success_rate']:.0f} / {m['spl']:.2f}",
+        ), k
+    for k in (8, 16, 32, 64, 128, 256):
+        assert _row(section, f"k = {k}") == cells(
+            "clusters",
+            str(k),
+            lambda m: f"{m['success_rate']:.0f} / {m['spl']:.2f} / {m['search_ms']:.2f}",
+        ), k
+    for value, name in (("phi", "φ + contrastive"), ("psi", "PCLaSt")):
+        assert _row(section, name) == cells(
+            "table2",
+            value,
+            lambda m: f"{m['success_rate']:.0f} / {m['spl']:.2f} / {m['spearman_random']:.3f}",
+        ), name
+    quoted = [
+        " / ".join(f"{paper.TABLE2[name][maze][0]:.1f}" for name in ("φ + contrastive", "PCLaSt"))
+        for maze in MAZES
+    ]
+    assert _row(section, "the paper (φ + contrastive / PCLaSt)") == quoted
+
+
+def test_readme_ablation_summary_quotes_notebook_09():
+    metrics = _results("09_ablations")["metrics"]
+    bullet = " ".join(_section("## What reproduces").split("* **The ablations")[1].split())
+
+    def joined(study: str, keys: list[str], metric: str, fmt: str) -> str:
+        return " / ".join(format(metrics[study][key][metric], fmt) for key in keys)
+
+    hallway_kmax = [f"{k} | hallway" for k in (1, 2, 5, 10, 20, 50)]
+    assert joined("kmax", hallway_kmax, "success_rate", ".0f") + " %" in bullet
+    phi, psi = ([f"{v} | {maze}" for maze in MAZES] for v in ("phi", "psi"))
+    table2 = joined("table2", phi, "success_rate", ".0f") + " % against "
+    assert table2 + joined("table2", psi, "success_rate", ".0f") + " %" in bullet
+    for variant in ("dm8", "joint"):
+        keys = [f"{variant} | {maze}" for maze in MAZES]
+        assert joined("maps", keys, "spearman_random", ".3f") in bullet, variant
