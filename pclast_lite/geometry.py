@@ -237,7 +237,8 @@ class GeodesicOracle:
             if unweighted:
                 dist = shortest_path(graph, directed=False, unweighted=True, indices=chunk)
             else:
-                # A finite limit stops each search there: nodes farther away come back as inf.
+                # Near-pair queries need distances up to the limit only; stopping there
+                # skips most of the graph. (Step counts are always searched in full.)
                 dist = dijkstra(graph, directed=False, indices=chunk, limit=limit)
             mask = (inverse >= start) & (inverse < start + len(chunk))
             out[mask] = dist[inverse[mask] - start, node_b[mask]]

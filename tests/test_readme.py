@@ -2,6 +2,7 @@
 
 import json
 import re
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -165,7 +166,7 @@ def test_readme_ablation_tables_quote_notebook_09():
     metrics = _results("09_ablations")["metrics"]
     section = _section("### Ablations (notebook 09)")
 
-    def cells(study: str, value: str, text) -> list[str]:
+    def cells(study: str, value: str, text: Callable[[dict], str]) -> list[str]:
         found = (metrics[study].get(f"{value} | {maze}") for maze in MAZES)
         return ["-" if m is None else text(m) for m in found]
 
