@@ -29,7 +29,7 @@ from functools import cached_property
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra, shortest_path
+from scipy.sparse.csgraph import dijkstra
 
 from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze
 from pclast_lite.envs.observation import GRID_SIZE, pixel_center, position_to_pixel
@@ -234,12 +234,10 @@ class GeodesicOracle:
         sources, inverse = np.unique(node_a, return_inverse=True)
         for start in range(0, len(sources), _CHUNK):
             chunk = sources[start : start + _CHUNK]
-            if unweighted:
-                dist = shortest_path(graph, directed=False, unweighted=True, indices=chunk)
-            else:
-                # Near-pair queries need distances up to the limit only; stopping there
-                # skips most of the graph. (Step counts are always searched in full.)
-                dist = dijkstra(graph, directed=False, indices=chunk, limit=limit)
+            # A finite limit (near-pair queries) stops each search there, skipping most of it.
+            dist = dijkstra(
+                graph, directed=False, indices=chunk, unweighted=unweighted, limit=limit
+            )
             mask = (inverse >= start) & (inverse < start + len(chunk))
             out[mask] = dist[inverse[mask] - start, node_b[mask]]
         return out

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from pclast_lite import paper
+from pclast_lite.config import Settings
 from pclast_lite.tables import PAPER_SETTINGS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -165,40 +166,36 @@ def test_readme_arm_section_quotes_notebook_08():
 def test_readme_ablation_tables_quote_notebook_09():
     metrics = _results("09_ablations")["metrics"]
     section = _section("### Ablations (notebook 09)")
-
-    def cells(study: str, value: str, text: Callable[[dict], str]) -> list[str]:
-        found = (metrics[study].get(f"{value} | {maze}") for maze in MAZES)
-        return ["-" if m is None else text(m) for m in found]
-
+    grid = Settings.for_profile("full").ablation
     maps = {"joint": "joint ψ (paper)", "dm1": "d_m 1", "dm2": "d_m 2", "dm4": "d_m 4"}
     maps |= {"dm8": "d_m 8", "dm2-hard": "d_m 2, hard negatives", "quasimetric": "quasimetric"}
-    for value, name in maps.items():
-        assert _row(section, name) == cells(
-            "maps",
-            value,
+    assert list(maps) == list(grid.map_variants)
+    # Per study: README row name by grid value, and how a record's metrics read in a cell.
+    tables: dict[str, tuple[dict[str, str], Callable[[dict], str]]] = {
+        "maps": (
+            maps,
             lambda m: (
                 f"{m['spearman_random']:.3f} / {m['spearman_local']:.3f} / "
                 f"{m['spearman_wall']:.3f}; {m['success_rate']:.0f} / {m['spl']:.2f}"
             ),
-        ), name
-    for k in (1, 2, 5, 10, 20, 50):
-        assert _row(section, f"K_max {k}") == cells(
-            "kmax",
-            str(k),
+        ),
+        "kmax": (
+            {str(k): f"K_max {k}" for k in grid.k_max_values},
             lambda m: f"{m['probe_rmse_px']:.2f} px; {m['success_rate']:.0f} / {m['spl']:.2f}",
-        ), k
-    for k in (8, 16, 32, 64, 128, 256):
-        assert _row(section, f"k = {k}") == cells(
-            "clusters",
-            str(k),
+        ),
+        "clusters": (
+            {str(k): f"k = {k}" for k in grid.cluster_counts},
             lambda m: f"{m['success_rate']:.0f} / {m['spl']:.2f} / {m['search_ms']:.2f}",
-        ), k
-    for value, name in (("phi", "φ + contrastive"), ("psi", "PCLaSt")):
-        assert _row(section, name) == cells(
-            "table2",
-            value,
+        ),
+        "table2": (
+            {"phi": "φ + contrastive", "psi": "PCLaSt"},
             lambda m: f"{m['success_rate']:.0f} / {m['spl']:.2f} / {m['spearman_random']:.3f}",
-        ), name
+        ),
+    }
+    for study, (names, text) in tables.items():
+        for value, name in names.items():
+            expected = [text(metrics[study][f"{value} | {maze}"]) for maze in MAZES]
+            assert _row(section, name) == expected, (study, name)
     quoted = [
         " / ".join(f"{paper.TABLE2[name][maze][0]:.1f}" for name in ("φ + contrastive", "PCLaSt"))
         for maze in MAZES
