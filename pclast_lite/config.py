@@ -84,6 +84,7 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
             "cluster_states": 5000,
             "pairs": 5,
             "planner_rows": ("2-level + PCLaSt",),
+            "baseline_seeds": (),
         },
     },
 }
@@ -971,7 +972,16 @@ class ArmConfig(_Config):
     seed: int = 0
     """Seed of the walk and of training."""
 
+    baseline_seeds: tuple[int, ...] = (0,)
+    """Seeds of the arm's Table 1 baseline runs (:mod:`pclast_lite.sweep`); each trains the arm
+    model of its seed for the ACRO and PCLaSt inputs. Empty: the grid leaves the arm out (the
+    quick profile, whose arm rows the unit tests run)."""
+
     def __post_init__(self) -> None:
+        if not isinstance(self.baseline_seeds, tuple):
+            raise ValueError(f"baseline_seeds must be a tuple of ints; got {self.baseline_seeds!r}")
+        for seed in self.baseline_seeds:
+            _non_negative_int("baseline_seeds entry", seed)
         for name in ("walk_transitions", "train_steps", "batch_size", "compare_steps"):
             _positive_int(name, getattr(self, name))
         for name in ("probe_steps", "probe_states", "cluster_states", "clusters", "pairs"):

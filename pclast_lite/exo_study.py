@@ -14,16 +14,15 @@ what it is worth downstream (paper §4.6 and Fig. 7, on a maze).
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable
-
 import numpy as np
 import torch
 
-from pclast_lite.baselines.cql import CQL, RelabelledWalk, fit_cql
+from pclast_lite.baselines.agent import Scorer
+from pclast_lite.baselines.cql import RelabelledWalk, fit_cql
+from pclast_lite.baselines.features import Standardiser
 from pclast_lite.config import CQLConfig, ExoConfig, PlannerConfig, ProbeConfig, Settings
 from pclast_lite.envs.exo_maze import ExoMazeEnv
-from pclast_lite.envs.maze import MAX_ACTION, Maze
+from pclast_lite.envs.maze import Maze
 from pclast_lite.exo_data import ExoDataset
 from pclast_lite.harness import EvaluationSet, evaluate
 from pclast_lite.hierarchy import build_hierarchy
@@ -114,43 +113,6 @@ def cluster_fragmentation(
     return float(fragmentation(dataset.maze, positions, labels)["overall"]), positions, labels
 
 
-class Standardiser:
-    """Centres features on a walk's mean and scales them to unit mean square per dimension."""
-
-    def __init__(self, features: np.ndarray) -> None:
-        self.mean = features.mean(axis=0)
-        centred = features - self.mean
-        self.scale = math.sqrt(float(np.mean(np.sum(centred**2, axis=1))) / features.shape[1])
-        if not self.scale > 0:
-            raise ValueError("the representation is constant over the walk; it cannot be scaled")
-
-    def __call__(self, features: np.ndarray) -> np.ndarray:
-        """``features`` ``(n, d)`` in the walk's units, float32."""
-        return ((features - self.mean) / self.scale).astype(np.float32)
-
-
-class FeaturePolicyAgent:
-    """A CQL actor on frozen features, run by the harness on observation images."""
-
-    def __init__(self, learner: CQL, featurise: Callable[[np.ndarray], np.ndarray]) -> None:
-        self.learner = learner
-        self.featurise = featurise
-        self._goal: torch.Tensor | None = None
-
-    def reset(self, goal_image: np.ndarray) -> None:
-        """Start an episode towards the goal observation ``(1, 100, 100)``."""
-        self._goal = torch.as_tensor(self.featurise(np.asarray(goal_image)[None]))
-
-    @torch.no_grad()
-    def act(self, observation: np.ndarray) -> np.ndarray:
-        """The actor's deterministic action ``(2,)`` in ``[-0.2, 0.2]²``."""
-        if self._goal is None:
-            raise RuntimeError("call reset(goal_image) before act()")
-        current = torch.as_tensor(self.featurise(np.asarray(observation)[None]))
-        action = self.learner.actor.mean_action(torch.cat([current, self._goal], dim=1))[0]
-        return np.clip(action.numpy().astype(np.float64), -1.0, 1.0) * MAX_ACTION
-
-
 def offline_rl(
     representation: Representation,
     dataset: ExoDataset,
@@ -164,11 +126,10 @@ def offline_rl(
     standardise = Standardiser(rows)
     walk = RelabelledWalk(dataset, config, index=np.arange(len(dataset.states)))
     learner, _ = fit_cql(walk, standardise(rows), config, seed)
-    agent = FeaturePolicyAgent(
-        learner, lambda images: standardise(representation.image_features(images))
+    score = Scorer(
+        pairs, lambda images: standardise(representation.image_features(images)), make_env
     )
-    _, summary = evaluate(agent, pairs, make_env)
-    return summary
+    return score(learner.policy())
 
 
 def planner_success(

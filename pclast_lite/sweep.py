@@ -1,4 +1,7 @@
-"""The Table 1 sweep: every model-free baseline row × maze × seed, resumable and parallel.
+"""The Table 1 sweep: every model-free baseline row × environment × seed, resumable and parallel.
+
+The environments are the three mazes and the planar arm (``arm``, notebook 08's Sawyer-Reach
+stand-in, whose baselines are :mod:`pclast_lite.baselines.arm`'s).
 
 ``python -m pclast_lite.sweep table1 --profile full --jobs 2`` runs the whole grid; options pick a
 subset (``--methods``, ``--representations``, ``--rewards``, ``--mazes``, ``--seeds``) and
@@ -35,7 +38,10 @@ from typing import Any
 
 import numpy as np
 
-from pclast_lite.baselines.agent import PolicyAgent, curve_pairs
+from pclast_lite import arm_study
+from pclast_lite.arm_data import ArmDataset
+from pclast_lite.baselines.agent import Scorer, curve_pairs
+from pclast_lite.baselines.arm import train_arm_baseline
 from pclast_lite.baselines.cql import train_cql
 from pclast_lite.baselines.features import PRETRAINED, representation_table
 from pclast_lite.baselines.ppo import ppo_steps, train_ppo
@@ -45,7 +51,7 @@ from pclast_lite.config import PROFILES, Settings
 from pclast_lite.data import TransitionDataset, get_dataset
 from pclast_lite.device import one_thread, run_parallel
 from pclast_lite.envs.maze import PRESETS
-from pclast_lite.harness import evaluate, evaluation_set
+from pclast_lite.harness import evaluation_set
 from pclast_lite.io import json_sha256, write_json
 from pclast_lite.report import results_dir, versions
 from pclast_lite.seeding import seed_everything
@@ -92,12 +98,19 @@ RECORD_KEYS = (
 """The keys every run record has."""
 
 
-def check_maze_and_seed(maze: str, seed: int) -> None:
-    """Raise a ValueError unless ``maze`` is a preset's exact name and ``seed`` a non-negative
-    int (the fields every grid's runs share)."""
-    if maze not in PRESETS:
+ARM = "arm"
+"""The planar arm's name in the grid (a :class:`Run`'s ``maze``)."""
+
+ENVIRONMENTS = (*sorted(PRESETS), ARM)
+"""Where Table 1's runs train: the preset mazes and the arm."""
+
+
+def check_maze_and_seed(maze: str, seed: int, accepted: tuple[str, ...] = tuple(PRESETS)) -> None:
+    """Raise a ValueError unless ``maze`` is one of ``accepted`` (by default a preset maze's
+    exact name) and ``seed`` a non-negative int (the fields every grid's runs share)."""
+    if maze not in accepted:
         # Exact names only: "Hallway" would otherwise make a second record of the same run.
-        raise ValueError(f"maze must be one of {sorted(PRESETS)}; got {maze!r}")
+        raise ValueError(f"maze must be one of {sorted(accepted)}; got {maze!r}")
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise ValueError(f"seed must be a non-negative int; got {seed!r}")
 
@@ -116,7 +129,7 @@ class Run:
     """``dense``, ``sparse`` or (RIG) ``none``."""
 
     maze: str
-    """Preset maze name: ``hallway``, ``rooms`` or ``spiral``."""
+    """Where it trains: a preset maze (``hallway``, ``rooms``, ``spiral``) or :data:`ARM`."""
 
     seed: int
     """Seed of the baseline; the ACRO/PCLaSt representation is the model of the same seed."""
@@ -128,7 +141,7 @@ class Run:
             raise ValueError(
                 f"(method, representation, reward) {row} is not a Table 1 row; accepted: {accepted}"
             )
-        check_maze_and_seed(self.maze, self.seed)
+        check_maze_and_seed(self.maze, self.seed, ENVIRONMENTS)
 
     @property
     def run_id(self) -> str:
@@ -158,7 +171,9 @@ class Run:
         """What the run's result depends on (:func:`run_config`)."""
         return run_config(self, settings, dataset_sha256)
 
-    def execute(self, settings: Settings, dataset: TransitionDataset) -> dict[str, Any]:
+    def execute(
+        self, settings: Settings, dataset: TransitionDataset | ArmDataset
+    ) -> dict[str, Any]:
         """Train and score the run (:func:`execute`)."""
         return execute(self, settings, dataset)
 
@@ -171,12 +186,19 @@ def table1_runs(
     mazes: list[str] | None = None,
     seeds: list[int] | None = None,
 ) -> list[Run]:
-    """The grid of ``settings`` (its mazes and training seeds), optionally filtered.
+    """The grid of ``settings``, optionally filtered: its mazes with its training seeds, and the
+    arm (:data:`ARM`) with ``settings.arm.baseline_seeds``.
 
-    A filter left at ``None`` keeps everything; an empty list selects nothing, which is an error.
+    A filter left at ``None`` keeps everything (``seeds`` then defaults per environment); an
+    empty list selects nothing, which is an error.
     """
-    chosen_mazes = list(settings.eval.mazes if mazes is None else mazes)
-    chosen_seeds = list(settings.eval.training_seeds if seeds is None else seeds)
+    chosen_mazes = list((*settings.eval.mazes, ARM) if mazes is None else mazes)
+
+    def seeds_of(maze: str) -> tuple[int, ...]:
+        if seeds is not None:
+            return tuple(seeds)
+        return settings.arm.baseline_seeds if maze == ARM else settings.eval.training_seeds
+
     runs = [
         Run(method, representation, reward, maze, seed)
         for method, representation, reward in TABLE1_ROWS.values()
@@ -184,7 +206,7 @@ def table1_runs(
         and (representations is None or representation in representations)
         and (rewards is None or reward in rewards)
         for maze in chosen_mazes
-        for seed in chosen_seeds
+        for seed in seeds_of(maze)
     ]
     if not runs:
         raise ValueError("the filters select no run; see `python -m pclast_lite.sweep --help`")
@@ -198,6 +220,17 @@ def results_folder(settings: Settings) -> Path:
 
 # Settings of EvalConfig that choose which runs make the grid, not what one run computes.
 _GRID_FIELDS = ("training_seeds", "mazes")
+
+# The ArmConfig fields an arm run reads: the walk, the representation model, the pairs.
+_ARM_FIELDS = (
+    "walk_transitions",
+    "seed",
+    "obstacles",
+    "encoder",
+    "train_steps",
+    "batch_size",
+    "pairs",
+)
 
 
 def run_config(run: Run, settings: Settings, dataset_sha256: str) -> dict[str, Any]:
@@ -218,7 +251,12 @@ def run_config(run: Run, settings: Settings, dataset_sha256: str) -> dict[str, A
         "data": settings.planning_data.to_dict(),
         "dataset_sha256": dataset_sha256,
     }
-    if run.representation in PRETRAINED:
+    if run.maze == ARM:
+        arm = settings.arm.to_dict()
+        config["data"] = {k: arm[k] for k in _ARM_FIELDS}
+        if run.representation in PRETRAINED:
+            config["representation_model"] = {"model": settings.model.to_dict()}
+    elif run.representation in PRETRAINED:
         config["representation_model"] = {
             "model": settings.model.to_dict(),
             "train": settings.planning_train.to_dict(),
@@ -226,8 +264,12 @@ def run_config(run: Run, settings: Settings, dataset_sha256: str) -> dict[str, A
     return config
 
 
-def execute(run: Run, settings: Settings, dataset: TransitionDataset) -> dict[str, Any]:
+def execute(
+    run: Run, settings: Settings, dataset: TransitionDataset | ArmDataset
+) -> dict[str, Any]:
     """Train and score ``run`` on its walk: metrics (the harness's summary) and learning curve."""
+    if run.maze == ARM:
+        return _execute_arm(run, settings, dataset)
     seed_everything(run.seed)
     maze = dataset.maze
     pairs, curve_set = evaluation_set(maze, settings.eval), curve_pairs(maze, settings.eval)
@@ -255,8 +297,25 @@ def execute(run: Run, settings: Settings, dataset: TransitionDataset) -> dict[st
         policy, curve = train_rig(maze, table, settings.rig, run.seed, curve_set)
         extra["env_steps"] = settings.rig.env_steps
         unit = "environment steps"
-    _, summary = evaluate(PolicyAgent(policy), pairs)
+    summary = Scorer(pairs)(policy)
     return {"metrics": {**summary, **extra}, "curve": curve.to_dict(), "curve_unit": unit}
+
+
+def _execute_arm(run: Run, settings: Settings, dataset: ArmDataset) -> dict[str, Any]:
+    policy, inputs, curve, extra = train_arm_baseline(
+        run.method, run.representation, run.reward, dataset, settings, run.seed
+    )
+    pairs = arm_study.arm_pairs(dataset.arm, settings.arm, settings)
+    summary = Scorer(pairs, inputs, arm_study.arm_env)(policy)
+    unit = "gradient steps" if run.method == "cql" else "environment steps"
+    return {"metrics": {**summary, **extra}, "curve": curve.to_dict(), "curve_unit": unit}
+
+
+def run_walk(run: Any, settings: Settings) -> TransitionDataset | ArmDataset:
+    """The walk ``run`` trains on: its maze's (``settings.planning_data``) or the arm's."""
+    if run.maze == ARM:
+        return arm_study.arm_dataset(settings.arm)
+    return get_dataset(run.maze, settings.planning_data)
 
 
 def _checksum(record: dict[str, Any]) -> str:
@@ -312,7 +371,7 @@ def run_one(run: Any, settings: Settings, folder: Path | None = None) -> dict[st
     record = _new_record(run, settings.profile)
     try:
         with one_thread():
-            dataset = get_dataset(run.maze, settings.planning_data)
+            dataset = run_walk(run, settings)
             record["config"] = run.record_config(settings, dataset.sha256)
             record.update(run.execute(settings, dataset))
         record["status"] = "ok"
@@ -402,9 +461,10 @@ def is_finished(run: Any, settings: Settings, folder: Path, dataset_sha256: str)
     return same_run and record["status"] == "ok" and current
 
 
-def walk_checksums(mazes: list[str], settings: Settings) -> dict[str, str]:
-    """The checksum of each maze's walk (``settings.planning_data``), loading each walk once."""
-    return {name: get_dataset(name, settings.planning_data).sha256 for name in sorted(set(mazes))}
+def walk_checksums(runs: list[Any], settings: Settings) -> dict[str, str]:
+    """The checksum of the walk of each maze (or the arm) of ``runs``, loading each walk once."""
+    first = {run.maze: run for run in runs}
+    return {name: run_walk(first[name], settings).sha256 for name in sorted(first)}
 
 
 def run_sweep(
@@ -419,7 +479,7 @@ def run_sweep(
     if not runs:
         return []
     folder = runs[0].folder(settings) if folder is None else folder
-    checksums = walk_checksums([run.maze for run in runs], settings)
+    checksums = walk_checksums(runs, settings)
     todo = [r for r in runs if not is_finished(r, settings, folder, checksums[r.maze])]
     todo.sort(key=lambda r: r.cost_rank)
     started = time.time()
@@ -482,7 +542,7 @@ def _main(argv: list[str] | None = None) -> int:
     parser.add_argument("--methods", nargs="+", choices=("ppo", "cql", "rig"))
     parser.add_argument("--representations", nargs="+", choices=("image", "acro", "pclast", "vae"))
     parser.add_argument("--rewards", nargs="+", choices=("dense", "sparse", "none"))
-    parser.add_argument("--mazes", nargs="+", choices=sorted(PRESETS))
+    parser.add_argument("--mazes", nargs="+", choices=ENVIRONMENTS, help="mazes, or arm")
     parser.add_argument("--seeds", nargs="+", type=int)
     args = parser.parse_args(argv)
     if args.jobs < 1:

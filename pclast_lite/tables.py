@@ -1,11 +1,12 @@
 """Table 1 assembled from run records and planner results, and compared with the paper.
 
 A table maps ``(row, maze)`` to ``(mean, standard error)`` of the success rate (%) over training
-seeds. The model-free rows come from the sweep's records (:mod:`pclast_lite.sweep`), the
-planner rows from notebook 05's results (:mod:`pclast_lite.planning`); :mod:`pclast_lite.paper`
-holds the paper's numbers. Two cells are compared by their gap in combined standard errors,
-with each standard error counted as at least one point, so that two cells of 0.0 ± 0.0 are level
-rather than infinitely apart.
+seeds; its columns are the mazes and the arm (:data:`ARM`, the paper's Sawyer-Reach column).
+The model-free rows come from the sweep's records (:mod:`pclast_lite.sweep`), the planner rows
+from notebook 05's results (:mod:`pclast_lite.planning`) and, on the arm, notebook 08's;
+:mod:`pclast_lite.paper` holds the paper's numbers. Two cells are compared by their gap in
+combined standard errors, with each standard error counted as at least one point, so that two
+cells of 0.0 ± 0.0 are level rather than infinitely apart.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from pclast_lite import paper
 from pclast_lite.config import Settings
 from pclast_lite.harness import mean_and_standard_error
 from pclast_lite.report import results_dir
-from pclast_lite.sweep import TABLE1_ROWS, Run
+from pclast_lite.sweep import ARM, TABLE1_ROWS, Run
 
 Cell = tuple[float, float]
 """``(mean, standard error)`` of a success rate in %."""
@@ -41,6 +42,11 @@ ALL_PLANNER_ROWS = (*(row + PAPER_SETTINGS for row in PLANNER_ROWS), *PLANNER_RO
 def base_row(row: str) -> str:
     """The paper's name of a row (without :data:`PAPER_SETTINGS`)."""
     return row.removesuffix(PAPER_SETTINGS)
+
+
+def paper_column(column: str) -> str:
+    """The paper's name of one of our columns: Sawyer-Reach for the arm, else the maze's."""
+    return paper.SAWYER if column == ARM else column
 
 
 MIN_STANDARD_ERROR = 1.0
@@ -81,6 +87,27 @@ def planner_cells(settings: Settings) -> Table | None:
     return cells
 
 
+ARM_PLANNER_PREFIXES = {"paper": PAPER_SETTINGS, "default": ""}
+"""Notebook 08's planner configurations and the suffix of their Table 1 rows."""
+
+
+def arm_planner_cells(settings: Settings) -> Table | None:
+    """Table 1's planner rows on the arm from ``results/08_robot_arm.json`` of ``settings``'
+    profile: each of :data:`PLANNER_ROWS` that notebook 08 ran, with the paper's settings and
+    with the default planner. Notebook 08 trains one model, so a cell's s.e. is 0 (one seed).
+    ``None`` when notebook 08 has not run in that profile."""
+    path = results_dir(settings) / "08_robot_arm.json"
+    if not path.is_file():
+        return None
+    planner = json.loads(path.read_text(encoding="utf-8"))["metrics"]["planner"]
+    cells = {}
+    for prefix, suffix in ARM_PLANNER_PREFIXES.items():
+        for row in PLANNER_ROWS:
+            if f"{prefix}/{row}" in planner:
+                cells[row + suffix, ARM] = (float(planner[f"{prefix}/{row}"]["success_rate"]), 0.0)
+    return cells
+
+
 def z_gap(a: Cell, b: Cell) -> float:
     """``(a − b)`` in combined standard errors, each at least :data:`MIN_STANDARD_ERROR`."""
     scale = math.hypot(max(a[1], MIN_STANDARD_ERROR), max(b[1], MIN_STANDARD_ERROR))
@@ -107,7 +134,7 @@ def paper_gaps(table: Table, rows: Iterable[str], mazes: Iterable[str]) -> dict[
     gaps = {}
     for row in rows:
         for maze in mazes:
-            reported = paper.cell(paper.TABLE1, base_row(row), maze)
+            reported = paper.cell(paper.TABLE1, base_row(row), paper_column(maze))
             if reported is not None and (row, maze) in table:
                 gaps[f"{row} | {maze}"] = z_gap(table[row, maze], reported)
     return gaps

@@ -12,6 +12,7 @@ from pclast_lite.baselines.agent import (
     CURVE_PAIRS,
     LearningCurve,
     PolicyAgent,
+    Scorer,
     checkpoints,
     curve_pairs,
 )
@@ -268,7 +269,7 @@ def test_checkpoints_and_curve():
     assert len(pairs.starts) == CURVE_PAIRS
     assert not np.allclose(pairs.starts[:10], evaluation_set(OPEN, QUICK_EVAL).starts)
     curve = LearningCurve()
-    curve.record(7, _greedy, pairs)
+    curve.record(7, _greedy, Scorer(pairs))
     assert curve.to_dict() == {"steps": [7], "success_rate": [100.0]}
 
 

@@ -332,9 +332,10 @@ def test_env_factory_repeats_an_evaluation_and_drops_distractors_on_request():
     assert np.all(lit == 1)  # the agent alone
 
 
-def test_standardiser_and_feature_agent():
+def test_standardiser_and_a_cql_actor_on_features():
+    from pclast_lite.baselines.agent import PolicyAgent
     from pclast_lite.baselines.cql import CQL
-    from pclast_lite.exo_study import FeaturePolicyAgent, Standardiser
+    from pclast_lite.baselines.features import Standardiser
 
     features = np.random.default_rng(0).normal(3.0, 5.0, size=(500, 4))
     scaled = Standardiser(features)(features)
@@ -344,7 +345,7 @@ def test_standardiser_and_feature_agent():
         Standardiser(np.ones((10, 3)))
     config = replace(Settings.for_profile("quick").cql, hidden=8)
     learner = CQL(np.zeros((10, 4), dtype=np.float32), config)
-    agent = FeaturePolicyAgent(learner, lambda images: np.zeros((len(images), 4), np.float32))
+    agent = PolicyAgent(learner.policy(), lambda images: np.zeros((len(images), 4), np.float32))
     with pytest.raises(RuntimeError, match="reset"):
         agent.act(np.zeros((1, 100, 100)))
     agent.reset(np.zeros((1, 100, 100)))

@@ -10,7 +10,8 @@ import pytest
 
 from pclast_lite import paper
 from pclast_lite.config import Settings
-from pclast_lite.tables import PAPER_SETTINGS
+from pclast_lite.sweep import ARM
+from pclast_lite.tables import PAPER_SETTINGS, paper_column
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
@@ -113,11 +114,12 @@ def test_readme_table1_quotes_notebook_06_and_the_paper():
     assert len(rows) == 12 + 6
     for row in rows:
         cells = _row(section, row)
-        for maze, cell in zip(MAZES, cells, strict=True):
+        for column, cell in zip((*MAZES, ARM), cells, strict=True):
             ours, theirs = cell.split(" / ")
-            assert ours == _cell(table[f"{row} | {maze}"]), (row, maze)
-            quoted = paper.TABLE1.get(row.removesuffix(PAPER_SETTINGS), {}).get(maze)
-            assert theirs == ("-" if quoted is None else _cell(quoted)), (row, maze)
+            assert ours == _cell(table[f"{row} | {column}"]), (row, column)
+            reported = paper.TABLE1.get(row.removesuffix(PAPER_SETTINGS), {})
+            quoted = reported.get(paper_column(column))
+            assert theirs == ("-" if quoted is None else _cell(quoted)), (row, column)
 
 
 def test_readme_benchmarks_quote_their_records():
@@ -161,6 +163,11 @@ def test_readme_arm_section_quotes_notebook_08():
     assert f"{metrics['probe']['rmse_percent_of_width']:.1f} % of the width" in section
     random_cells = _row(section, "random actions")
     assert random_cells[0].startswith(f"{planner['random actions']['success_rate']:.0f} %")
+    assert len(metrics["baselines"]) == 12
+    for row, rate in metrics["baselines"].items():
+        reported = paper.TABLE1[row][paper.SAWYER]
+        assert _row(section, row) == [f"{rate:.0f} %", f"{reported[0]:.0f} %"], row
+    assert f"{metrics['baseline_core_hours']:.2f} core-hours" in section
 
 
 def test_readme_ablation_tables_quote_notebook_09():
@@ -218,3 +225,20 @@ def test_readme_ablation_summary_quotes_notebook_09():
     for variant in ("dm8", "joint"):
         keys = [f"{variant} | {maze}" for maze in MAZES]
         assert joined("maps", keys, "spearman_random", ".3f") in bullet, variant
+
+
+def test_readme_arm_summary_quotes_notebook_08():
+    baselines = _results("08_robot_arm")["metrics"]["baselines"]
+    bullet = " ".join(_section("## What reproduces").split("* **The robot arm")[1].split())
+    bullet = bullet.split("* **")[0]
+
+    def joined(rows: list[str]) -> str:
+        return " / ".join(f"{baselines[row]:.0f}" for row in rows) + " %"
+
+    assert "RIG reaches " + joined(["RIG", "RIG + ACRO", "RIG + PCLaSt"]) in bullet
+    cql = ["CQL (sparse)", "CQL + ACRO (sparse)", "CQL + PCLaSt (sparse)"]
+    assert "CQL " + joined(cql) in bullet
+    assert f"image fails with either reward ({baselines['PPO (dense)']:.0f} / " in bullet
+    for name in ("ACRO", "PCLaSt"):
+        rows = [f"PPO + {name} ({reward})" for reward in ("dense", "sparse")]
+        assert joined(rows) in bullet, name

@@ -73,12 +73,12 @@ def test_run_validation_and_ids():
 
 def test_table1_runs_grid_and_filters():
     full = table1_runs(FULL)
-    assert len(full) == 12 * 3 * 3
+    assert len(full) == 12 * 3 * 3 + 12 * len(FULL.arm.baseline_seeds)
     assert len({r.run_id for r in full}) == len(full)
     assert len(table1_runs(QUICK)) == 12
     ppo = table1_runs(FULL, methods=["ppo"], mazes=["rooms"], seeds=[0])
     assert [r.row for r in ppo] == [k for k in TABLE1_ROWS if k.startswith("PPO")]
-    assert len(table1_runs(FULL, representations=["vae"])) == 9
+    assert len(table1_runs(FULL, representations=["vae"])) == 9 + len(FULL.arm.baseline_seeds)
     with pytest.raises(ValueError, match="no run"):
         table1_runs(FULL, methods=["cql"], rewards=["dense"])
     with pytest.raises(ValueError, match="no run"):
@@ -266,6 +266,6 @@ def test_committed_table1_records_are_current():
     # sweep again. The walks are collected (a few seconds each) if the cache lacks them.
     folder = Path(__file__).resolve().parents[1] / "results" / "table1"
     runs = table1_runs(FULL)
-    checksums = sweep.walk_checksums([run.maze for run in runs], FULL)
+    checksums = sweep.walk_checksums(runs, FULL)
     stale = [r.run_id for r in runs if not is_finished(r, FULL, folder, checksums[r.maze])]
     assert not stale, stale

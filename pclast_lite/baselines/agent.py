@@ -1,15 +1,18 @@
 """A trained baseline policy as a harness :class:`~pclast_lite.harness.Agent`, and learning curves.
 
 The harness runs any object with ``reset(goal_image)`` and ``act(observation)``, so a baseline
-is scored on the same pairs, with the same budget and success rule, as the planners. Learning
-curves use a second, smaller set of pairs (another seed), so that the final score is never
-measured on pairs a curve has seen.
+is scored on the same pairs, with the same budget and success rule, as the planners. A policy
+sees the current and the goal observation as its learner saw them in training: pixel indices
+on a maze, feature vectors on the arm (:mod:`pclast_lite.baselines.arm`); :class:`PolicyAgent`'s
+``observe`` turns harness images into them. Learning curves use a second, smaller set of pairs
+(another seed), so that the final score is never measured on pairs a curve has seen.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -19,33 +22,71 @@ from stable_baselines3.common.logger import Logger
 from pclast_lite.baselines.features import image_index
 from pclast_lite.config import EvalConfig
 from pclast_lite.envs.maze import MAX_ACTION, Maze
-from pclast_lite.harness import EvaluationSet, evaluate, evaluation_set
+from pclast_lite.harness import EnvFactory, EvaluationSet, evaluate, evaluation_set
 from pclast_lite.progress import progress_bar
 
 CURVE_PAIRS = 20
 """Start/goal pairs of each learning-curve evaluation."""
 
-Policy = Callable[[int, int], np.ndarray]
-"""A deterministic policy: (current pixel, goal pixel) -> action in ``[-1, 1]²``."""
+Policy = Callable[[Any, Any], np.ndarray]
+"""A deterministic policy: (current, goal) -> action in ``[-1, 1]²``; current and goal are pixel
+indices on a maze, feature vectors ``(d,)`` on the arm."""
+
+Observe = Callable[[np.ndarray], Any]
+"""What a policy sees of a batch of observation images ``(n, C, H, W)``: one entry per image."""
+
+
+def pixel_of(images: np.ndarray) -> np.ndarray:
+    """The mazes' :data:`Observe`: the lit pixel of each one-hot image ``(n, 1, 100, 100)``."""
+    return image_index(images)
 
 
 class PolicyAgent:
-    """Runs a trained ``policy`` in the harness: a :class:`~pclast_lite.harness.Agent`."""
+    """Runs a trained ``policy`` in the harness: a :class:`~pclast_lite.harness.Agent`.
 
-    def __init__(self, policy: Policy) -> None:
+    ``observe`` turns the harness's images into what the policy reads (default: the pixel
+    index of a maze's one-hot image).
+    """
+
+    def __init__(self, policy: Policy, observe: Observe = pixel_of) -> None:
         self.policy = policy
-        self._goal: int | None = None
+        self.observe = observe
+        self._goal: Any = None
+
+    def _seen(self, image: np.ndarray) -> Any:
+        value = self.observe(np.asarray(image)[None])[0]
+        return int(value) if np.ndim(value) == 0 else value
 
     def reset(self, goal_image: np.ndarray) -> None:
-        """Start an episode towards the goal observation ``(1, 100, 100)``."""
-        self._goal = int(image_index(goal_image)[0])
+        """Start an episode towards the goal observation (a maze's ``(1, 100, 100)``, the arm's
+        ``(3, 84, 84)``)."""
+        self._goal = self._seen(goal_image)
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        """The action ``(2,)`` in ``[-0.2, 0.2]²`` for the observation image ``(1, 100, 100)``."""
+        """The action ``(2,)`` in ``[-0.2, 0.2]²`` for one observation image."""
         if self._goal is None:
             raise RuntimeError("call reset(goal_image) before act()")
-        action = np.asarray(self.policy(int(image_index(observation)[0]), self._goal), np.float64)
+        action = np.asarray(self.policy(self._seen(observation), self._goal), np.float64)
         return np.clip(action.reshape(2), -1.0, 1.0) * MAX_ACTION
+
+
+@dataclass(frozen=True)
+class Scorer:
+    """Scores a policy with the harness: :class:`PolicyAgent` ``(policy, observe)`` on ``pairs``,
+    each episode in the environment ``make_env`` builds (default: the point maze)."""
+
+    pairs: EvaluationSet
+    """The start/goal pairs."""
+
+    observe: Observe = pixel_of
+    """What the policy sees of an image."""
+
+    make_env: EnvFactory | None = None
+    """The harness's environment factory (``None``: the maze's :class:`PointMazeEnv`)."""
+
+    def __call__(self, policy: Policy) -> dict[str, float]:
+        """The harness's summary of ``policy`` on the pairs."""
+        return evaluate(PolicyAgent(policy, self.observe), self.pairs, self.make_env)[1]
 
 
 def curve_pairs(maze: Maze, eval_config: EvalConfig) -> EvaluationSet:
@@ -61,9 +102,9 @@ class LearningCurve:
     steps: list[int] = field(default_factory=list)
     success_rate: list[float] = field(default_factory=list)
 
-    def record(self, steps: int, policy: Policy, pairs: EvaluationSet) -> None:
-        """Evaluate ``policy`` on ``pairs`` and append the point."""
-        _, summary = evaluate(PolicyAgent(policy), pairs)
+    def record(self, steps: int, policy: Policy, score: Scorer) -> None:
+        """Score ``policy`` (a :class:`Scorer` on the curve's pairs) and append the point."""
+        summary = score(policy)
         self.steps.append(int(steps))
         self.success_rate.append(summary["success_rate"])
 
@@ -86,19 +127,19 @@ class CurveCallback(BaseCallback):
         self,
         marks: list[int],
         curve: LearningCurve,
-        pairs: EvaluationSet,
+        score: Scorer,
         make_policy: Callable[[BaseAlgorithm], Policy],
     ) -> None:
         super().__init__()
         self.marks = sorted(marks)
         self.curve = curve
-        self.pairs = pairs
+        self.score = score
         self.make_policy = make_policy
 
     def _on_step(self) -> bool:
         while self.marks and self.num_timesteps >= self.marks[0]:
             self.marks.pop(0)
-            self.curve.record(self.num_timesteps, self.make_policy(self.model), self.pairs)
+            self.curve.record(self.num_timesteps, self.make_policy(self.model), self.score)
         return True
 
 

@@ -32,13 +32,14 @@ import copy
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-from pclast_lite.baselines.agent import LearningCurve, Policy, checkpoints
+from pclast_lite.baselines.agent import LearningCurve, Policy, Scorer, checkpoints
 from pclast_lite.baselines.features import PairFeatures, PixelAdam
 from pclast_lite.config import CQLConfig
 from pclast_lite.data import TransitionDataset
@@ -148,12 +149,14 @@ class CQL:
     output without gradients (as in DrQ), so the image rows learn one first layer, not three.
     """
 
-    def __init__(self, table: np.ndarray | None, config: CQLConfig) -> None:
+    def __init__(self, table: np.ndarray | None, config: CQLConfig, learned: bool = False) -> None:
         self.config = config
-        self.encoder = PairFeatures(table, config.hidden).to(DEVICE)
+        self.encoder = PairFeatures(table, config.hidden, learned).to(DEVICE)
         n = self.encoder.out_dim
         self.critics = nn.ModuleList([_head(n + 2, config.hidden, 1) for _ in range(2)]).to(DEVICE)
-        self.target_encoder = copy.deepcopy(self.encoder).requires_grad_(False)
+        # The frozen table is shared, not copied: the arm's image rows hold 2.6 GB.
+        shared = {} if self.encoder.table is None else {id(self.encoder.table): self.encoder.table}
+        self.target_encoder = copy.deepcopy(self.encoder, shared).requires_grad_(False)
         self.targets = copy.deepcopy(self.critics).requires_grad_(False)
         self.actor = Actor(n, config.hidden).to(DEVICE)
         self.log_alpha = torch.zeros((), device=DEVICE, requires_grad=True)
@@ -256,10 +259,17 @@ class CQL:
         }
 
     @torch.no_grad()
-    def act(self, current: int, goal: int) -> np.ndarray:
-        """The deterministic policy ``tanh(mean)`` for one pair of pixels."""
-        pair = torch.tensor([current], device=DEVICE), torch.tensor([goal], device=DEVICE)
-        return self.actor.mean_action(self.encoder(*pair))[0].cpu().numpy()
+    def act(self, current: Any, goal: Any) -> np.ndarray:
+        """The deterministic policy ``tanh(mean)`` for one pair of table rows given by their
+        indices (ints), or by the rows themselves (vectors ``(d,)`` of an observation that is
+        not in the table)."""
+        if np.ndim(current) == 0:
+            pair = torch.tensor([current], device=DEVICE), torch.tensor([goal], device=DEVICE)
+            return self.actor.mean_action(self.encoder(*pair))[0].cpu().numpy()
+        rows = (
+            torch.as_tensor(np.asarray(v, np.float32)[None], device=DEVICE) for v in (current, goal)
+        )
+        return self.actor.mean_action(self.encoder.rows(*rows))[0].cpu().numpy()
 
     def policy(self) -> Policy:
         """The deterministic policy of the current actor."""
@@ -272,21 +282,27 @@ def train_cql(
     table: np.ndarray | None,
     config: CQLConfig,
     seed: int,
-    pairs: EvaluationSet,
+    pairs: EvaluationSet | Scorer,
+    walk: RelabelledWalk | None = None,
+    learned: bool = False,
 ) -> tuple[Policy, LearningCurve, dict[str, float]]:
     """Train CQL for ``config.gradient_steps`` updates; return the policy, curve and last losses.
 
     ``table`` is the frozen representation ``(10000, d)`` or ``None`` for image inputs. Critics
-    need the exploration data only, never the environment; the curve is measured on ``pairs``.
+    need the exploration data only, never the environment; the curve is measured on ``pairs``
+    (a maze's pairs, or any :class:`Scorer`). ``walk`` and ``learned`` are :func:`fit_cql`'s
+    (default: the maze walk's pixels as table rows).
     """
+    score = pairs if isinstance(pairs, Scorer) else Scorer(pairs)
     curve = LearningCurve()
     marks = set(checkpoints(config.gradient_steps, config.curve_points))
 
     def record(step: int, learner: CQL) -> None:
         if step in marks:
-            curve.record(step, learner.policy(), pairs)
+            curve.record(step, learner.policy(), score)
 
-    learner, losses = fit_cql(RelabelledWalk(dataset, config), table, config, seed, record)
+    walk = RelabelledWalk(dataset, config) if walk is None else walk
+    learner, losses = fit_cql(walk, table, config, seed, record, learned)
     return learner.policy(), curve, losses
 
 
@@ -296,14 +312,16 @@ def fit_cql(
     config: CQLConfig,
     seed: int,
     after_step: Callable[[int, CQL], None] | None = None,
+    learned: bool = False,
 ) -> tuple[CQL, dict[str, float]]:
     """The CQL learner after ``config.gradient_steps`` updates on ``walk``, and its last losses.
 
-    ``table`` holds a frozen feature row for each index ``walk`` yields (``None``: image inputs);
+    ``table`` holds a feature row for each index ``walk`` yields (``None``: a maze's one-hot
+    images), frozen or (``learned``) read by a learned first layer (:class:`PairFeatures`);
     ``after_step(step, learner)`` runs after every update (learning curves).
     """
     rng = seed_everything(seed)
-    learner = CQL(table, config)
+    learner = CQL(table, config, learned)
     losses: dict[str, float] = {}
     for step in progress(range(1, config.gradient_steps + 1), config.gradient_steps, "CQL"):
         losses = learner.update(walk.sample(config.batch_size, rng))

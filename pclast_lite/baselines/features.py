@@ -181,41 +181,82 @@ class PixelAdam(torch.optim.Adam):
 
 
 class PairFeatures(nn.Module):
-    """Features of a (current, goal) pixel pair: a frozen table lookup, or learned on images.
+    """Features of a (current, goal) pair of table rows: a frozen lookup, or a learned layer.
 
-    With ``table`` ``(rows, d)`` (one row per pixel, or per observation of a walk whose images
-    are not one-hot) the output is ``[table[current], table[goal]]`` (``2d``). With
-    ``table=None`` it is ``ReLU(W_c x_current + W_g x_goal + b)`` (``hidden``, required then),
-    the first layer of an MLP on the two raw images.
+    ``table`` ``(rows, d)`` holds one row per pixel, or one per observation of a walk whose
+    images are not one-hot (the exogenous-noise maze, the arm); ``table=None`` stands for a
+    maze's one-hot images. Three modes:
+
+    * frozen (``table`` given, ``learned=False``): ``[table[current], table[goal]]`` (``2d``);
+    * learned on images (``table=None``): ``ReLU(W_c x_current + W_g x_goal + b)`` (``hidden``
+      units), the first layer of an MLP on the two raw one-hot images, by lookup;
+    * learned on rows (``table`` given, ``learned=True``): the same layer on the rows, for inputs
+      that are vectors computed from an image (the arm's pooled pixels).
     """
 
-    def __init__(self, table: np.ndarray | None, hidden: int | None = None) -> None:
+    def __init__(
+        self, table: np.ndarray | None, hidden: int | None = None, learned: bool = False
+    ) -> None:
         super().__init__()
-        if table is None:
+        self.current: PixelLinear | None = None
+        self.goal: PixelLinear | None = None
+        self.layer: nn.Linear | None = None
+        if table is None or learned:
             if not isinstance(hidden, int) or hidden < 1:
                 raise ValueError(
                     f"learned image features need a positive int hidden; got {hidden!r}"
                 )
-            self.current: PixelLinear | None = PixelLinear(hidden)
-            self.goal: PixelLinear | None = PixelLinear(hidden)
             self.out_dim = hidden
+        if table is None:
+            self.current = PixelLinear(hidden)
+            self.goal = PixelLinear(hidden)
             self.register_buffer("table", None)
+            return
+        table = np.asarray(table, dtype=np.float32)
+        if table.ndim != 2:
+            raise ValueError(f"table must be 2-d (rows, d); got shape {table.shape}")
+        self.register_buffer("table", torch.as_tensor(table))
+        if learned:
+            # One linear layer on [current, goal]: W_c x_current + W_g x_goal + b.
+            self.layer = nn.Linear(2 * table.shape[1], hidden)
         else:
-            table = np.asarray(table, dtype=np.float32)
-            if table.ndim != 2:
-                raise ValueError(f"table must be 2-d (rows, d); got shape {table.shape}")
-            self.current = self.goal = None
-            self.register_buffer("table", torch.as_tensor(table))
             self.out_dim = 2 * table.shape[1]
 
     def forward(self, current: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        """Features ``(B, out_dim)`` of pixel indices ``current`` and ``goal`` (float or int)."""
+        """Features ``(B, out_dim)`` of row (pixel) indices ``current`` and ``goal``."""
         current = current.reshape(-1).round().long()
         goal = goal.reshape(-1).round().long()
         if self.current is None or self.goal is None:
-            return torch.cat([self.table[current], self.table[goal]], dim=1)
+            return self.rows(self.table[current], self.table[goal])
         # The sum of two linear layers is one linear layer on the stacked [current, goal] image.
         return torch.relu(self.current(current) + self.goal(goal))
+
+    def rows(self, current: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """Features ``(B, out_dim)`` of table-like rows ``(B, d)`` given directly (an
+        observation that is not in the table); not for the one-hot image mode."""
+        if self.table is None:
+            raise ValueError("one-hot image features take pixel indices; call the module")
+        pair = torch.cat([current, goal], dim=1)
+        return pair if self.layer is None else torch.relu(self.layer(pair))
+
+
+class Standardiser:
+    """Centres features on a walk's mean and scales them to unit mean square per dimension.
+
+    One scalar scale for all dimensions, so distances keep their geometry, as in
+    :func:`normalise_table`.
+    """
+
+    def __init__(self, features: np.ndarray) -> None:
+        self.mean = features.mean(axis=0)
+        centred = features - self.mean
+        self.scale = math.sqrt(float(np.mean(np.sum(centred**2, axis=1))) / features.shape[1])
+        if not self.scale > 0:
+            raise ValueError("the representation is constant over the walk; it cannot be scaled")
+
+    def __call__(self, features: np.ndarray) -> np.ndarray:
+        """``features`` ``(n, d)`` in the walk's units, float32."""
+        return ((features - self.mean) / self.scale).astype(np.float32)
 
 
 class PairIndexExtractor(BaseFeaturesExtractor):

@@ -36,7 +36,8 @@ def _action_space() -> spaces.Box:
     return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
 
-def _scaled(action: Any) -> np.ndarray:
+def scaled_action(action: Any) -> np.ndarray:
+    """An action of ``[-1, 1]²`` (clipped) in the environments' units, ``[-0.2, 0.2]²``."""
     return np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * MAX_ACTION
 
 
@@ -62,7 +63,7 @@ class PairIndexEnv(gym.Env):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Move by ``0.2 · action``; reward, termination and truncation are the maze env's."""
-        _, reward, terminated, truncated, info = self.maze_env.step(_scaled(action))
+        _, reward, terminated, truncated, info = self.maze_env.step(scaled_action(action))
         return self._observe(), reward, terminated, truncated, info
 
 
@@ -115,7 +116,7 @@ class LatentGoalEnv(gym.Env):
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """Move by ``0.2 · action``; reward the latent distance; never end before the step limit."""
-        _, _, _, _, info = self.maze_env.step(_scaled(action))
+        _, _, _, _, info = self.maze_env.step(scaled_action(action))
         self._steps += 1
         observation = self._observe()
         reward = float(

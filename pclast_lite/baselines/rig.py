@@ -11,10 +11,20 @@ Success is never seen in training; it is measured by the harness as for every ot
 
 from __future__ import annotations
 
+from typing import Any
+
+import gymnasium as gym
 import numpy as np
 from stable_baselines3 import SAC, HerReplayBuffer
 
-from pclast_lite.baselines.agent import CurveCallback, LearningCurve, Policy, checkpoints, learn
+from pclast_lite.baselines.agent import (
+    CurveCallback,
+    LearningCurve,
+    Policy,
+    Scorer,
+    checkpoints,
+    learn,
+)
 from pclast_lite.baselines.features import GoalDictExtractor
 from pclast_lite.baselines.goal_env import LatentGoalEnv
 from pclast_lite.config import RIGConfig
@@ -26,12 +36,12 @@ from pclast_lite.harness import EvaluationSet
 def sac_policy(model: SAC) -> Policy:
     """The deterministic policy (the squashed Gaussian's mean) of a trained SAC model."""
 
-    def policy(current: int, goal: int) -> np.ndarray:
-        here = np.array([current], np.float32)
+    def policy(current: Any, goal: Any) -> np.ndarray:
+        here = np.atleast_1d(np.asarray(current, np.float32))
         observation = {
             "observation": here,
             "achieved_goal": here,
-            "desired_goal": np.array([goal], np.float32),
+            "desired_goal": np.atleast_1d(np.asarray(goal, np.float32)),
         }
         action, _ = model.predict(observation, deterministic=True)
         return action
@@ -45,6 +55,20 @@ def train_rig(
 ) -> tuple[Policy, LearningCurve]:
     """Train SAC with hindsight goals for ``config.env_steps`` steps in the latent ``table``."""
     env = LatentGoalEnv(maze, table, config.episode_steps)
+    extractor = {
+        "features_extractor_class": GoalDictExtractor,
+        "features_extractor_kwargs": {"table": table},
+    }
+    return fit_rig(env, extractor, config, seed, Scorer(pairs))
+
+
+def fit_rig(
+    env: gym.Env, extractor: dict[str, Any], config: RIGConfig, seed: int, score: Scorer
+) -> tuple[Policy, LearningCurve]:
+    """SAC with HER's ``future`` goals on the goal environment ``env`` for ``config.env_steps``
+    steps, its networks reading the observations through ``extractor`` (stable-baselines3's
+    ``features_extractor_*`` policy arguments); the curve is ``score`` at the checkpoints.
+    :func:`train_rig` is the mazes' use of it."""
     model = SAC(
         "MultiInputPolicy",
         env,
@@ -58,17 +82,13 @@ def train_rig(
             "n_sampled_goal": config.relabelled_goals,
             "goal_selection_strategy": "future",
         },
-        policy_kwargs={
-            "features_extractor_class": GoalDictExtractor,
-            "features_extractor_kwargs": {"table": table},
-            "net_arch": [config.hidden, config.hidden],
-        },
+        policy_kwargs={**extractor, "net_arch": [config.hidden, config.hidden]},
         seed=seed,
         device=DEVICE,
     )
     curve = LearningCurve()
     # The last mark is measured after learn() returns: the callback runs before each update.
     marks = checkpoints(config.env_steps, config.curve_points)[:-1]
-    learn(model, config.env_steps, CurveCallback(marks, curve, pairs, sac_policy), "RIG")
-    curve.record(model.num_timesteps, sac_policy(model), pairs)
+    learn(model, config.env_steps, CurveCallback(marks, curve, score, sac_policy), "RIG")
+    curve.record(model.num_timesteps, sac_policy(model), score)
     return sac_policy(model), curve
