@@ -33,12 +33,8 @@ Policy = Callable[[Any, Any], np.ndarray]
 indices on a maze, feature vectors ``(d,)`` on the arm."""
 
 Observe = Callable[[np.ndarray], Any]
-"""What a policy sees of a batch of observation images ``(n, C, H, W)``: one entry per image."""
-
-
-def pixel_of(images: np.ndarray) -> np.ndarray:
-    """The mazes' :data:`Observe`: the lit pixel of each one-hot image ``(n, 1, 100, 100)``."""
-    return image_index(images)
+"""What a policy sees of a batch of observation images ``(n, C, H, W)``: one entry per image
+(the mazes': :func:`~pclast_lite.baselines.features.image_index`, the lit pixel)."""
 
 
 class PolicyAgent:
@@ -48,7 +44,7 @@ class PolicyAgent:
     index of a maze's one-hot image).
     """
 
-    def __init__(self, policy: Policy, observe: Observe = pixel_of) -> None:
+    def __init__(self, policy: Policy, observe: Observe = image_index) -> None:
         self.policy = policy
         self.observe = observe
         self._goal: Any = None
@@ -78,7 +74,7 @@ class Scorer:
     pairs: EvaluationSet
     """The start/goal pairs."""
 
-    observe: Observe = pixel_of
+    observe: Observe = image_index
     """What the policy sees of an image."""
 
     make_env: EnvFactory | None = None

@@ -44,6 +44,7 @@ from pclast_lite.baselines.features import Standardiser
 from pclast_lite.baselines.goal_env import scaled_action
 from pclast_lite.baselines.ppo import fit_ppo
 from pclast_lite.baselines.rig import fit_rig
+from pclast_lite.baselines.vae import sample_and_kl
 from pclast_lite.config import RIGConfig, Settings
 from pclast_lite.device import DEVICE, with_threads
 from pclast_lite.envs.arm import IMAGE_SIZE
@@ -148,10 +149,8 @@ class ArmVAE(nn.Module):
 
     def loss(self, x: torch.Tensor, beta: float) -> tuple[torch.Tensor, dict[str, float]]:
         """The β-weighted negative ELBO (nats, without the constant) averaged over the batch."""
-        mean, log_var = self.posterior(x)
-        z = mean + torch.randn_like(mean) * (0.5 * log_var).exp()
+        z, kl = sample_and_kl(*self.posterior(x))
         reconstruction = 0.5 * ((self.decoder(z) - x) ** 2).sum(dim=1).mean()
-        kl = 0.5 * (mean**2 + log_var.exp() - 1.0 - log_var).sum(dim=1).mean()
         parts = {"reconstruction": reconstruction.item(), "kl": kl.item()}
         return reconstruction + beta * kl, parts
 

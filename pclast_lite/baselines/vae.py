@@ -40,6 +40,15 @@ from pclast_lite.progress import progress
 from pclast_lite.seeding import seed_everything
 
 
+def sample_and_kl(mean: torch.Tensor, log_var: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """A reparameterised sample ``z`` of ``q(z | x) = N(mean, exp(log_var))`` and
+    ``KL(q ‖ N(0, I))`` averaged over the batch: the two parts of a VAE's loss besides the
+    reconstruction."""
+    z = mean + torch.randn_like(mean) * (0.5 * log_var).exp()
+    kl = 0.5 * (mean**2 + log_var.exp() - 1.0 - log_var).sum(dim=1).mean()
+    return z, kl
+
+
 class PixelVAE(nn.Module):
     """A VAE over one-hot images given by their pixel index (see the module docstring)."""
 
@@ -68,10 +77,8 @@ class PixelVAE(nn.Module):
 
     def loss(self, index: torch.Tensor, beta: float) -> tuple[torch.Tensor, dict[str, float]]:
         """The β-weighted negative ELBO averaged over the batch, with its two parts."""
-        mean, log_var = self.posterior(index)
-        z = mean + torch.randn_like(mean) * (0.5 * log_var).exp()
+        z, kl = sample_and_kl(*self.posterior(index))
         reconstruction = F.cross_entropy(self.logits(z), index)
-        kl = 0.5 * (mean**2 + log_var.exp() - 1.0 - log_var).sum(dim=1).mean()
         parts = {"reconstruction": reconstruction.item(), "kl": kl.item()}
         return reconstruction + beta * kl, parts
 
