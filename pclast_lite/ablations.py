@@ -148,15 +148,24 @@ def ablation_runs(
     mazes: list[str] | None = None,
     seeds: list[int] | None = None,
 ) -> list[AblationRun]:
-    """The grid of ``settings.ablation``, optionally restricted (``None`` keeps everything)."""
+    """The grid of ``settings.ablation``, optionally restricted (``None`` keeps everything).
+
+    A study runs on the grid's seeds, or on the first of them if it is one of
+    ``one_seed_studies``; ``seeds``, when given, replaces them for every study selected."""
     config = settings.ablation
+
+    def seeds_of(study: str) -> tuple[int, ...]:
+        if seeds is not None:
+            return tuple(seeds)
+        return config.seeds[:1] if study in config.one_seed_studies else config.seeds
+
     runs = [
         AblationRun(study, value, maze, seed)
         for study in config.studies
         if studies is None or study in studies
         for value in _values(study, settings)
         for maze in (config.mazes if mazes is None else mazes)
-        for seed in (config.seeds if seeds is None else seeds)
+        for seed in seeds_of(study)
     ]
     if not runs:
         raise ValueError("the filters select no run; see `python -m pclast_lite.ablations --help`")
@@ -203,6 +212,7 @@ def map_fit_config(variant: str, settings: Settings, seed: int) -> MapFitConfig 
 _GRID_FIELDS = (
     "mazes",
     "seeds",
+    "one_seed_studies",
     "studies",
     "cluster_counts",
     "map_variants",

@@ -29,6 +29,7 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
         "planning_train": {"steps": 5000},
         "refine": {"forward_steps": 20_000, "inverse_steps": 5000},
         "map_fit": {"steps": 5000},
+        "ablation": {"seeds": (0, 1)},
         "forward_study": {"lengths": (5000, 20_000, 50_000), "design_steps": 20_000},
         "exo": {
             "walk_transitions": 200_000,
@@ -55,6 +56,7 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
         "map_fit": {"steps": 200},
         "ablation": {
             "mazes": ("hallway",),
+            "seeds": (0,),
             # table2's "psi" would repeat kmax 10's run: the same model scored by the same planner.
             "studies": ("clusters", "maps", "kmax"),
             "cluster_counts": (8, 32),
@@ -515,8 +517,13 @@ class AblationConfig(_Config):
     mazes: tuple[str, ...] = ("hallway", "rooms", "spiral")
     """Mazes of the grid."""
 
-    seeds: tuple[int, ...] = (0,)
-    """Training seeds of the grid (the paper: 3; one for cost, README "Deviations")."""
+    seeds: tuple[int, ...] = (0, 1, 2)
+    """Training seeds of the grid (the paper's 3; the full profile runs 2, for cost, README
+    "Deviations"), but see :attr:`one_seed_studies`."""
+
+    one_seed_studies: tuple[str, ...] = ("maps",)
+    """Studies run on the first of :attr:`seeds` only: ``maps``, which the paper does not run,
+    compares ψ's settings with each other on one planning model (README "Deviations")."""
 
     studies: tuple[str, ...] = STUDIES
     """Which of :data:`STUDIES` the grid holds."""
@@ -561,9 +568,10 @@ class AblationConfig(_Config):
             raise ValueError("mazes and seeds must each name at least one entry")
         for seed in self.seeds:
             _non_negative_int("seeds entry", seed)
-        unknown = [s for s in self.studies if s not in STUDIES]
-        if unknown or not self.studies:
-            raise ValueError(f"studies must be taken from {STUDIES}; got {self.studies!r}")
+        for name in ("studies", "one_seed_studies"):
+            chosen = getattr(self, name)
+            if any(s not in STUDIES for s in chosen) or (name == "studies" and not chosen):
+                raise ValueError(f"{name} must be taken from {STUDIES}; got {chosen!r}")
         for k in self.cluster_counts:
             if not isinstance(k, int) or k < 2:
                 raise ValueError(f"cluster_counts must be ints >= 2; got {self.cluster_counts!r}")

@@ -114,6 +114,24 @@ def z_gap(a: Cell, b: Cell) -> float:
     return (a[0] - b[0]) / scale
 
 
+def seed_cell(rates: Iterable[float], pairs: int) -> Cell:
+    """Mean ± s.e. of a success rate (%) over seeds, each scored on ``pairs`` pairs.
+
+    The s.e. is the seeds' spread (:func:`~pclast_lite.harness.mean_and_standard_error`) or,
+    when larger, the binomial error of all their episodes pooled: seeds that happen to agree,
+    or a single seed, do not make a rate exact.
+    """
+    values = [float(rate) for rate in rates]
+    if pairs < 1:
+        raise ValueError(f"pairs must be a positive int; got {pairs!r}")
+    if not all(0.0 <= rate <= 100.0 for rate in values):
+        raise ValueError(f"success rates must be percentages in [0, 100]; got {values}")
+    mean, spread = mean_and_standard_error(values)
+    p = mean / 100
+    binomial = 100 * math.sqrt(p * (1 - p) / (pairs * len(values)))
+    return mean, max(spread, binomial)
+
+
 def clearly_beats(table: Table, better: str, worse: str, maze: str) -> bool:
     """``better`` is ahead of ``worse`` on ``maze`` by more than 2 combined standard errors."""
     return z_gap(table[better, maze], table[worse, maze]) > 2.0

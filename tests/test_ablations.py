@@ -1,6 +1,7 @@
 """The ablation sweep: its grid, what each run changes, its records, and every study end to end."""
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,8 +28,14 @@ QUICK, FULL = Settings.for_profile("quick"), Settings.for_profile("full")
 
 def test_the_full_grid_is_the_papers_values_on_every_maze():
     runs = ablation_runs(FULL)
-    per_cell = 6 + len(MAP_VARIANTS) + 6 + 2
-    assert len(runs) == per_cell * 3 and len({r.run_id for r in runs}) == len(runs)
+    assert len(runs) == ((6 + 6 + 2) * 2 + len(MAP_VARIANTS)) * 3
+    assert len({r.run_id for r in runs}) == len(runs)
+    seeds = {s: sorted({r.seed for r in runs if r.study == s}) for s in ablations.STUDY_ROWS}
+    assert seeds == {"clusters": [0, 1], "kmax": [0, 1], "table2": [0, 1], "maps": [0]}
+    assert AblationConfig().seeds == (0, 1, 2)  # the paper's three; the full profile runs two
+    assert AblationConfig().one_seed_studies == ("maps",)
+    chosen = ablation_runs(FULL, studies=["maps", "kmax"], mazes=["rooms"], seeds=[2])
+    assert {r.seed for r in chosen} == {2} and len(chosen) == len(MAP_VARIANTS) + 6
     values = {s: sorted({r.value for r in runs if r.study == s}) for s in ablations.STUDY_ROWS}
     assert values["clusters"] == sorted(["8", "16", "32", "64", "128", "256"])
     assert values["kmax"] == sorted(["1", "2", "5", "10", "20", "50"])
@@ -68,6 +75,7 @@ def test_runs_are_validated(args, match):
         ({"contrastive_targets": ("both",)}, "contrastive_targets must be taken from"),
         ({"local_radius": 0.0}, "local_radius"),
         ({"seeds": ()}, "at least one entry"),
+        ({"one_seed_studies": ("depth",)}, "one_seed_studies must be taken from"),
         ({"trained_planner": "mine"}, "trained_planner must be"),
     ],
 )
@@ -146,6 +154,7 @@ TINY = dataclasses.replace(
     planner=PlannerConfig(samples=10, elites=2),
     ablation=AblationConfig(
         mazes=("hallway",),
+        seeds=(0,),
         cluster_counts=(4, 8),
         map_variants=("joint", "dm2-hard", "quasimetric"),
         k_max_values=(1, 10),
@@ -214,3 +223,13 @@ def test_cli_status(tmp_path, monkeypatch, capsys):
     assert lines[-1].split() == ["total", "0", "0", "0", "2"]
     with pytest.raises(SystemExit):
         ablations._main(["run", "--jobs", "0"])
+
+
+def test_committed_ablation_records_are_current():
+    # Notebook 09 runs the full grid before it reads it: a record that no longer counts as
+    # finished (a change to what a run's configuration holds) would retrain its model there.
+    folder = Path(__file__).resolve().parents[1] / "results" / "ablations"
+    runs = ablation_runs(FULL)
+    checksums = sweep.walk_checksums(runs, FULL)
+    stale = [r.run_id for r in runs if not sweep.is_finished(r, FULL, folder, checksums[r.maze])]
+    assert not stale, stale

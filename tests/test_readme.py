@@ -177,6 +177,11 @@ def test_readme_ablation_tables_quote_notebook_09():
     maps = {"joint": "joint ψ (paper)", "dm1": "d_m 1", "dm2": "d_m 2", "dm4": "d_m 4"}
     maps |= {"dm8": "d_m 8", "dm2-hard": "d_m 2, hard negatives", "quasimetric": "quasimetric"}
     assert list(maps) == list(grid.map_variants)
+
+    def seeds(m: dict) -> str:
+        # A success rate over the seeds: mean ± s.e. (tables.seed_cell).
+        return f"{m['success_rate']:.1f} ± {m['success_se']:.1f}"
+
     # Per study: README row name by grid value, and how a record's metrics read in a cell.
     tables: dict[str, tuple[dict[str, str], Callable[[dict], str]]] = {
         "maps": (
@@ -188,15 +193,15 @@ def test_readme_ablation_tables_quote_notebook_09():
         ),
         "kmax": (
             {str(k): f"K_max {k}" for k in grid.k_max_values},
-            lambda m: f"{m['probe_rmse_px']:.2f} px; {m['success_rate']:.0f} / {m['spl']:.2f}",
+            lambda m: f"{m['probe_rmse_px']:.2f} px; {seeds(m)} / {m['spl']:.2f}",
         ),
         "clusters": (
             {str(k): f"k = {k}" for k in grid.cluster_counts},
-            lambda m: f"{m['success_rate']:.0f} / {m['spl']:.2f} / {m['search_ms']:.2f}",
+            lambda m: f"{seeds(m)} / {m['spl']:.2f} / {m['search_ms']:.2f}",
         ),
         "table2": (
             {"phi": "φ + contrastive", "psi": "PCLaSt"},
-            lambda m: f"{m['success_rate']:.0f} / {m['spl']:.2f} / {m['spearman_random']:.3f}",
+            lambda m: f"{seeds(m)} / {m['spl']:.2f} / {m['spearman_random']:.3f}",
         ),
     }
     for study, (names, text) in tables.items():
@@ -208,6 +213,14 @@ def test_readme_ablation_tables_quote_notebook_09():
         for maze in MAZES
     ]
     assert _row(section, "the paper (φ + contrastive / PCLaSt)") == quoted
+    hours, by_seed = metrics["compute_core_hours"], metrics["compute_core_hours_by_seed"]
+    assert f"The {metrics['runs_full']} recorded runs hold {hours:.2f} core-hours" in section
+    assert f"{by_seed['0']:.2f} for seed 0's" in section
+    assert f"{by_seed['1']:.2f} for seed 1's" in section
+    deviation = _row(
+        _section("### Deviations from the paper"), "ablation seeds and planner (§4.7)"
+    )[-1]
+    assert f"{by_seed['0']:.2f} core-hours and seed 1's {by_seed['1']:.2f}" in deviation
 
 
 def test_readme_ablation_summary_quotes_notebook_09():
@@ -218,10 +231,10 @@ def test_readme_ablation_summary_quotes_notebook_09():
         return " / ".join(format(metrics[study][key][metric], fmt) for key in keys)
 
     hallway_kmax = [f"{k} | hallway" for k in (1, 2, 5, 10, 20, 50)]
-    assert joined("kmax", hallway_kmax, "success_rate", ".0f") + " %" in bullet
+    assert joined("kmax", hallway_kmax, "success_rate", ".1f") + " %" in bullet
     phi, psi = ([f"{v} | {maze}" for maze in MAZES] for v in ("phi", "psi"))
-    table2 = joined("table2", phi, "success_rate", ".0f") + " % against "
-    assert table2 + joined("table2", psi, "success_rate", ".0f") + " %" in bullet
+    table2 = joined("table2", phi, "success_rate", ".1f") + " % against PCLaSt's "
+    assert table2 + joined("table2", psi, "success_rate", ".1f") + " %" in bullet
     for variant in ("dm8", "joint"):
         keys = [f"{variant} | {maze}" for maze in MAZES]
         assert joined("maps", keys, "spearman_random", ".3f") in bullet, variant

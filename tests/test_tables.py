@@ -36,6 +36,19 @@ def test_z_gap_floors_each_standard_error_at_one_point():
     assert tables.z_gap((4.0, 4.0), (10.0, 3.0)) == pytest.approx(-6 / 5)
 
 
+def test_seed_cell_takes_the_larger_of_the_seeds_spread_and_the_pooled_binomial_error():
+    assert tables.seed_cell([50.0], 100) == (50.0, 5.0)
+    mean, se = tables.seed_cell([40.0, 60.0], 100)  # the seeds disagree: their spread counts
+    assert mean == 50.0 and se == pytest.approx(10.0)
+    mean, se = tables.seed_cell([80.0, 80.0], 100)  # they agree: 200 episodes still vary
+    assert mean == 80.0 and se == pytest.approx(100 * math.sqrt(0.8 * 0.2 / 200))
+    assert tables.seed_cell([100.0, 100.0], 50) == (100.0, 0.0)
+    with pytest.raises(ValueError, match="percentages"):
+        tables.seed_cell([0.5, 120.0], 100)
+    with pytest.raises(ValueError, match="pairs must be"):
+        tables.seed_cell([50.0], 0)
+
+
 def test_comparisons_of_rows():
     table = {("A", "m"): (50.0, 2.0), ("B", "m"): (40.0, 2.0), ("C", "m"): (47.0, 1.0)}
     assert tables.clearly_beats(table, "A", "B", "m")  # 10 / 2.83 = 3.5 s.e.
