@@ -568,9 +568,11 @@ class AblationConfig(_Config):
             raise ValueError("mazes and seeds must each name at least one entry")
         for seed in self.seeds:
             _non_negative_int("seeds entry", seed)
+        if not self.studies:
+            raise ValueError(f"studies must be taken from {STUDIES}; got {self.studies!r}")
         for name in ("studies", "one_seed_studies"):
             chosen = getattr(self, name)
-            if any(s not in STUDIES for s in chosen) or (name == "studies" and not chosen):
+            if any(s not in STUDIES for s in chosen):
                 raise ValueError(f"{name} must be taken from {STUDIES}; got {chosen!r}")
         for k in self.cluster_counts:
             if not isinstance(k, int) or k < 2:
