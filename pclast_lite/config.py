@@ -29,7 +29,6 @@ PROFILE_SIZES: dict[str, dict[str, dict[str, Any]]] = {
         "planning_train": {"steps": 5000},
         "refine": {"forward_steps": 20_000, "inverse_steps": 5000},
         "map_fit": {"steps": 5000},
-        "ablation": {"seeds": (0, 1)},
         "forward_study": {"lengths": (5000, 20_000, 50_000), "design_steps": 20_000},
         "exo": {
             "walk_transitions": 200_000,
@@ -518,8 +517,8 @@ class AblationConfig(_Config):
     """Mazes of the grid."""
 
     seeds: tuple[int, ...] = (0, 1, 2)
-    """Training seeds of the grid (the paper's 3; the full profile runs 2, for cost, README
-    "Deviations"), but see :attr:`one_seed_studies`."""
+    """Training seeds of the grid (the paper's 3, which the full profile runs), but see
+    :attr:`one_seed_studies`."""
 
     one_seed_studies: tuple[str, ...] = ("maps",)
     """Studies run on the first of :attr:`seeds` only: ``maps``, which the paper does not run,

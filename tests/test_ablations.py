@@ -28,11 +28,11 @@ QUICK, FULL = Settings.for_profile("quick"), Settings.for_profile("full")
 
 def test_the_full_grid_is_the_papers_values_on_every_maze():
     runs = ablation_runs(FULL)
-    assert len(runs) == ((6 + 6 + 2) * 2 + len(MAP_VARIANTS)) * 3
+    assert len(runs) == ((6 + 6 + 2) * 3 + len(MAP_VARIANTS)) * 3
     assert len({r.run_id for r in runs}) == len(runs)
     seeds = {s: sorted({r.seed for r in runs if r.study == s}) for s in ablations.STUDY_ROWS}
-    assert seeds == {"clusters": [0, 1], "kmax": [0, 1], "table2": [0, 1], "maps": [0]}
-    assert AblationConfig().seeds == (0, 1, 2)  # the paper's three; the full profile runs two
+    assert seeds == {"clusters": [0, 1, 2], "kmax": [0, 1, 2], "table2": [0, 1, 2], "maps": [0]}
+    assert AblationConfig().seeds == (0, 1, 2)  # the paper's three, which the full profile runs
     assert AblationConfig().one_seed_studies == ("maps",)
     chosen = ablation_runs(FULL, studies=["maps", "kmax"], mazes=["rooms"], seeds=[2])
     assert {r.seed for r in chosen} == {2} and len(chosen) == len(MAP_VARIANTS) + 6

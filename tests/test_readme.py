@@ -215,12 +215,15 @@ def test_readme_ablation_tables_quote_notebook_09():
     assert _row(section, "the paper (φ + contrastive / PCLaSt)") == quoted
     hours, by_seed = metrics["compute_core_hours"], metrics["compute_core_hours_by_seed"]
     assert f"The {metrics['runs_full']} recorded runs hold {hours:.2f} core-hours" in section
-    assert f"{by_seed['0']:.2f} for seed 0's" in section
-    assert f"{by_seed['1']:.2f} for seed 1's" in section
+    for seed in ("0", "1", "2"):
+        assert f"{by_seed[seed]:.2f} for seed {seed}'s" in section, seed
+    assert f"{hours / 2:.2f} hours\non 2 cores" in section
     deviation = _row(
         _section("### Deviations from the paper"), "ablation seeds and planner (§4.7)"
     )[-1]
-    assert f"{by_seed['0']:.2f} core-hours and seed 1's {by_seed['1']:.2f}" in deviation
+    by_seed_text = f"{by_seed['0']:.2f} core-hours, seed 1's {by_seed['1']:.2f} and seed 2's"
+    assert f"{by_seed_text} {by_seed['2']:.2f}" in deviation
+    assert f"{hours / 2:.2f} hours on 2 cores" in deviation
 
 
 def test_readme_ablation_summary_quotes_notebook_09():
@@ -232,12 +235,16 @@ def test_readme_ablation_summary_quotes_notebook_09():
 
     hallway_kmax = [f"{k} | hallway" for k in (1, 2, 5, 10, 20, 50)]
     assert joined("kmax", hallway_kmax, "success_rate", ".1f") + " %" in bullet
+    one_step = [f"{rate:.0f}" for rate in metrics["kmax"]["1 | hallway"]["success_by_seed"]]
+    assert f"one-step model's {', '.join(one_step[:-1])} and {one_step[-1]} %" in bullet
     phi, psi = ([f"{v} | {maze}" for maze in MAZES] for v in ("phi", "psi"))
     table2 = joined("table2", phi, "success_rate", ".1f") + " % against PCLaSt's "
     assert table2 + joined("table2", psi, "success_rate", ".1f") + " %" in bullet
     for variant in ("dm8", "joint"):
         keys = [f"{variant} | {maze}" for maze in MAZES]
         assert joined("maps", keys, "spearman_random", ".3f") in bullet, variant
+    hours = metrics["compute_core_hours"] / 2
+    assert f"The grid's {metrics['runs_full']} runs took {hours:.2f} hours on 2 cores" in bullet
 
 
 def test_readme_arm_summary_quotes_notebook_08():
