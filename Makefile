@@ -21,11 +21,11 @@ lint: setup
 	$(VENV)/bin/ruff format --check .
 
 bench: setup  ## the environment, CQL, thread, exogenous-noise and arm micro-benchmarks
-	$(PY) -m pclast_lite.bench env
-	$(PY) -m pclast_lite.bench cql
-	$(PY) -m pclast_lite.bench threads
-	$(PY) -m pclast_lite.bench exo
-	$(PY) -m pclast_lite.bench arm
+	$(PY) -m pclast_lite bench env
+	$(PY) -m pclast_lite bench cql
+	$(PY) -m pclast_lite bench threads
+	$(PY) -m pclast_lite bench exo
+	$(PY) -m pclast_lite bench arm
 
 lab: setup
 	$(VENV)/bin/jupyter lab notebooks/

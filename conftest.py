@@ -27,7 +27,7 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     if not any("notebooks" in str(arg) or str(arg).endswith(".ipynb") for arg in config.args):
         return
     import pclast_lite as pl
-    from pclast_lite.refine import get_refined
+    from pclast_lite.representation.refine import get_refined
 
     settings = pl.Settings.for_profile()
     # Every core for the warm-up alone; the workers, started after it, keep one thread each.

@@ -29,96 +29,94 @@ from pclast_lite.envs import (
 )
 
 _LAZY: dict[str, str] = {
-    "AbstractionConfig": "pclast_lite.config",
-    "CQLConfig": "pclast_lite.config",
-    "DEFAULT_PROFILE": "pclast_lite.config",
-    "DataConfig": "pclast_lite.config",
-    "EvalConfig": "pclast_lite.config",
-    "ModelConfig": "pclast_lite.config",
-    "PPOConfig": "pclast_lite.config",
-    "PROFILES": "pclast_lite.config",
-    "PlannerConfig": "pclast_lite.config",
-    "ProbeConfig": "pclast_lite.config",
-    "RIGConfig": "pclast_lite.config",
-    "RefineConfig": "pclast_lite.config",
-    "Settings": "pclast_lite.config",
-    "TrainConfig": "pclast_lite.config",
-    "current_profile": "pclast_lite.config",
-    "TransitionDataset": "pclast_lite.data",
-    "collect": "pclast_lite.data",
-    "get_dataset": "pclast_lite.data",
-    "load": "pclast_lite.data",
-    "save": "pclast_lite.data",
-    "GeodesicOracle": "pclast_lite.geometry",
-    "Agent": "pclast_lite.harness",
-    "Episode": "pclast_lite.harness",
-    "EvaluationSet": "pclast_lite.harness",
-    "evaluate": "pclast_lite.harness",
-    "evaluation_set": "pclast_lite.harness",
-    "build_hierarchy": "pclast_lite.hierarchy",
-    "mapped_walk": "pclast_lite.hierarchy",
-    "kmeans": "pclast_lite.metrics",
-    "PclastModel": "pclast_lite.models",
-    "Planner": "pclast_lite.planner",
-    "seed_everything": "pclast_lite.seeding",
-    "TrainResult": "pclast_lite.training",
-    "get_model": "pclast_lite.training",
-    "planning_model": "pclast_lite.training",
+    "AbstractionConfig": "pclast_lite.core.config.planning",
+    "CQLConfig": "pclast_lite.core.config.baselines",
+    "DEFAULT_PROFILE": "pclast_lite.core.config.settings",
+    "DataConfig": "pclast_lite.core.config.representation",
+    "EvalConfig": "pclast_lite.core.config.planning",
+    "ModelConfig": "pclast_lite.core.config.representation",
+    "PPOConfig": "pclast_lite.core.config.baselines",
+    "PROFILES": "pclast_lite.core.config.settings",
+    "PlannerConfig": "pclast_lite.core.config.planning",
+    "ProbeConfig": "pclast_lite.core.config.representation",
+    "RIGConfig": "pclast_lite.core.config.baselines",
+    "RefineConfig": "pclast_lite.core.config.representation",
+    "Settings": "pclast_lite.core.config.settings",
+    "TrainConfig": "pclast_lite.core.config.representation",
+    "current_profile": "pclast_lite.core.config.settings",
+    "TransitionDataset": "pclast_lite.data.maze",
+    "collect": "pclast_lite.data.maze",
+    "get_dataset": "pclast_lite.data.maze",
+    "load": "pclast_lite.data.maze",
+    "save": "pclast_lite.data.maze",
+    "GeodesicOracle": "pclast_lite.envs.geometry",
+    "Agent": "pclast_lite.evaluation.harness",
+    "Episode": "pclast_lite.evaluation.harness",
+    "EvaluationSet": "pclast_lite.evaluation.harness",
+    "evaluate": "pclast_lite.evaluation.harness",
+    "evaluation_set": "pclast_lite.evaluation.harness",
+    "build_hierarchy": "pclast_lite.planning.hierarchy",
+    "mapped_walk": "pclast_lite.planning.hierarchy",
+    "kmeans": "pclast_lite.evaluation.metrics",
+    "PclastModel": "pclast_lite.representation.networks",
+    "Planner": "pclast_lite.planning.planner",
+    "seed_everything": "pclast_lite.core.seeding",
+    "TrainResult": "pclast_lite.representation.training",
+    "get_model": "pclast_lite.representation.training",
+    "planning_model": "pclast_lite.representation.training",
 }
 """Public names imported on first access, and the module each comes from."""
 
 if TYPE_CHECKING:  # for type checkers and editors, which do not run __getattr__
-    from pclast_lite.config import (
-        DEFAULT_PROFILE,
-        PROFILES,
-        AbstractionConfig,
-        CQLConfig,
+    from pclast_lite.core.config.baselines import CQLConfig, PPOConfig, RIGConfig
+    from pclast_lite.core.config.planning import AbstractionConfig, EvalConfig, PlannerConfig
+    from pclast_lite.core.config.representation import (
         DataConfig,
-        EvalConfig,
         ModelConfig,
-        PlannerConfig,
-        PPOConfig,
         ProbeConfig,
         RefineConfig,
-        RIGConfig,
-        Settings,
         TrainConfig,
+    )
+    from pclast_lite.core.config.settings import (
+        DEFAULT_PROFILE,
+        PROFILES,
+        Settings,
         current_profile,
     )
-    from pclast_lite.data import (
+    from pclast_lite.core.seeding import (
+        seed_everything,
+    )
+    from pclast_lite.data.maze import (
         TransitionDataset,
         collect,
         get_dataset,
         load,
         save,
     )
-    from pclast_lite.geometry import (
+    from pclast_lite.envs.geometry import (
         GeodesicOracle,
     )
-    from pclast_lite.harness import (
+    from pclast_lite.evaluation.harness import (
         Agent,
         Episode,
         EvaluationSet,
         evaluate,
         evaluation_set,
     )
-    from pclast_lite.hierarchy import (
+    from pclast_lite.evaluation.metrics import (
+        kmeans,
+    )
+    from pclast_lite.planning.hierarchy import (
         build_hierarchy,
         mapped_walk,
     )
-    from pclast_lite.metrics import (
-        kmeans,
-    )
-    from pclast_lite.models import (
-        PclastModel,
-    )
-    from pclast_lite.planner import (
+    from pclast_lite.planning.planner import (
         Planner,
     )
-    from pclast_lite.seeding import (
-        seed_everything,
+    from pclast_lite.representation.networks import (
+        PclastModel,
     )
-    from pclast_lite.training import (
+    from pclast_lite.representation.training import (
         TrainResult,
         get_model,
         planning_model,
@@ -126,7 +124,7 @@ if TYPE_CHECKING:  # for type checkers and editors, which do not run __getattr__
 
 
 def __getattr__(name: str) -> Any:
-    """Import a public name, or a submodule (``pclast_lite.data``), on first access."""
+    """Import a public name, or a submodule (``pclast_lite.data.maze``), on first access."""
     if name in _LAZY:
         value = getattr(importlib.import_module(_LAZY[name]), name)
         globals()[name] = value

@@ -1,4 +1,4 @@
-"""Micro-benchmarks: ``python -m pclast_lite.bench env | cql | threads | exo | arm``.
+"""Micro-benchmarks: ``python -m pclast_lite bench env | cql | threads | exo | arm``.
 
 ``env`` prints raw maze steps per second, Gymnasium ``env.step`` calls per second, the time to
 collect a 500K-transition dataset, and observation rendering throughput, per preset maze.
@@ -6,7 +6,7 @@ collect a 500K-transition dataset, and observation rendering throughput, per pre
 d3rlpy's default sizes and at the sweep's, the measurement behind the README's library choice.
 ``threads`` times a training step, a planning step and a sweep run's CQL update with one torch
 thread and with one per core, each alone and beside another CPU-bound process: the measurement
-behind the default of :func:`pclast_lite.device.thread_count`.
+behind the default of :func:`pclast_lite.core.device.thread_count`.
 ``exo`` times rendering a batch of 512 exogenous-noise observations (4 x 4 tiles, 3
 distractors) as images and as lit-pixel indices, and the exogenous-noise ``env.step``.
 ``arm`` times the planar arm: collecting its 500K-transition walk, its kinematic step against
@@ -33,12 +33,17 @@ import numpy as np
 import pymunk
 import torch
 
-from pclast_lite.arm_data import collect_arm
 from pclast_lite.baselines.cql import CQL, RelabelledWalk
 from pclast_lite.baselines.features import PIXELS
-from pclast_lite.config import CQLConfig, ModelConfig, PlannerConfig, Settings
-from pclast_lite.data import collect
-from pclast_lite.device import one_thread, torch_threads
+from pclast_lite.core.config.baselines import CQLConfig
+from pclast_lite.core.config.planning import PlannerConfig
+from pclast_lite.core.config.representation import ModelConfig
+from pclast_lite.core.config.settings import Settings
+from pclast_lite.core.device import one_thread, torch_threads
+from pclast_lite.core.io import write_json
+from pclast_lite.core.outputs import output_root, versions
+from pclast_lite.data.arm import collect_arm
+from pclast_lite.data.maze import collect
 from pclast_lite.envs import HALLWAY, PRESETS, PointMazeEnv, render_observations
 from pclast_lite.envs.arm import (
     JOINT_LIMITS,
@@ -58,11 +63,14 @@ from pclast_lite.envs.exo_maze import (
     render_exo,
     tile_layout,
 )
-from pclast_lite.io import write_json
-from pclast_lite.models import ForwardModel, InverseModel, PclastModel, RefinedNetworks
-from pclast_lite.planner import Planner
-from pclast_lite.report import output_root, versions
-from pclast_lite.training import sample_batch, training_step
+from pclast_lite.planning.planner import Planner
+from pclast_lite.representation.networks import (
+    ForwardModel,
+    InverseModel,
+    PclastModel,
+    RefinedNetworks,
+)
+from pclast_lite.representation.training import sample_batch, training_step
 
 
 def bench_env(num_transitions: int = 500_000) -> list[dict[str, float | str]]:
@@ -347,9 +355,9 @@ def save_rows(what: str, rows: list[dict[str, float | str]], seconds: float) -> 
     return write_json(output_root() / "results" / "bench" / f"{what}.json", record)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
-    parser = argparse.ArgumentParser(description="pclast_lite micro-benchmarks")
+def main(argv: list[str] | None = None, prog: str = "python -m pclast_lite bench") -> int:
+    """Command-line entry point (``python -m pclast_lite bench``)."""
+    parser = argparse.ArgumentParser(prog=prog, description="pclast_lite micro-benchmarks")
     parser.add_argument("what", choices=["env", "cql", "threads", "exo", "arm"])
     parser.add_argument("--transitions", type=int, default=500_000)
     parser.add_argument("--updates", type=int, default=100)
@@ -388,7 +396,3 @@ def main(argv: list[str] | None = None) -> int:
             )
     print(f"written to {save_rows(args.what, rows, time.perf_counter() - start)}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

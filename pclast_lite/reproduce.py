@@ -23,7 +23,7 @@ from pathlib import Path
 
 # Only light imports here: `--help` must answer at once. nbformat, nbclient and the package's
 # version report are imported when a notebook actually runs.
-from pclast_lite.config import DEFAULT_PROFILE, PROFILES
+from pclast_lite.core.config.settings import DEFAULT_PROFILE, PROFILES
 
 DEFAULT_NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 
@@ -53,7 +53,7 @@ def run_notebook(path: Path, profile: str, timeout: int) -> float:
     import nbformat
     from nbclient import NotebookClient
 
-    from pclast_lite.report import versions
+    from pclast_lite.core.outputs import versions
 
     notebook = nbformat.read(path, as_version=4)
     previous = {key: os.environ.get(key) for key in ("PCLAST_PROFILE", "PCLAST_QUIET")}
@@ -84,11 +84,11 @@ def run_notebook(path: Path, profile: str, timeout: int) -> float:
     return seconds
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry point."""
+def main(argv: list[str] | None = None, prog: str = "python -m pclast_lite.reproduce") -> int:
+    """Command-line entry point (also ``python -m pclast_lite reproduce``)."""
     description, examples = (__doc__ or "").split("examples:")
     parser = argparse.ArgumentParser(
-        prog="python -m pclast_lite.reproduce",
+        prog=prog,
         description=description.strip(),
         epilog="examples:" + examples.rstrip(),
         formatter_class=argparse.RawDescriptionHelpFormatter,

@@ -39,8 +39,8 @@ def tiny_model():
     """An untrained PclastModel with 8-wide layers: fast, seeded, for plumbing tests."""
     import torch
 
-    from pclast_lite.config import ModelConfig
-    from pclast_lite.models import PclastModel
+    from pclast_lite.core.config.representation import ModelConfig
+    from pclast_lite.representation.networks import PclastModel
 
     torch.manual_seed(0)
     config = ModelConfig(latent_dim=8, inverse_hidden=8, map_hidden=8, map_dim=3, forward_hidden=8)

@@ -7,19 +7,13 @@ import numpy as np
 import pytest
 
 import pclast_lite as pl
-from pclast_lite import ablations, sweep
-from pclast_lite.ablations import AblationRun, ablation_runs, run_config, run_settings
-from pclast_lite.config import (
-    MAP_VARIANTS,
-    AblationConfig,
-    AbstractionConfig,
-    EvalConfig,
-    MapFitConfig,
-    ModelConfig,
-    PlannerConfig,
-    ProbeConfig,
-    Settings,
-)
+from pclast_lite.core.config.planning import AbstractionConfig, EvalConfig, PlannerConfig
+from pclast_lite.core.config.representation import MapFitConfig, ModelConfig, ProbeConfig
+from pclast_lite.core.config.settings import Settings
+from pclast_lite.core.config.studies import MAP_VARIANTS, AblationConfig
+from pclast_lite.evaluation import metrics
+from pclast_lite.experiments import ablations, runner, table1
+from pclast_lite.experiments.ablations import AblationRun, ablation_runs, run_config, run_settings
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -133,7 +127,7 @@ def test_the_default_values_share_the_planning_model_and_the_grid_does_not_enter
 def test_local_pairs_are_within_the_geodesic_radius():
     maze = pl.get_maze("spiral")
     oracle = pl.GeodesicOracle(maze)
-    a, b = pl.metrics.local_pairs(maze, oracle, np.random.default_rng(0), 300, 0.3)
+    a, b = metrics.local_pairs(maze, oracle, np.random.default_rng(0), 300, 0.3)
     assert a.shape == b.shape == (300, 2)
     assert maze.is_free(a).all() and maze.is_free(b).all()
     assert (oracle.distance(a, b) <= 0.3).all()
@@ -172,7 +166,7 @@ TIMINGS = ("search_ms", "fit_seconds")
 def test_every_study_runs_end_to_end_and_resumes(tmp_cache, tmp_path, monkeypatch):
     runs = ablation_runs(TINY)
     assert len(runs) == 2 + 3 + 2 + 2
-    records = sweep.run_sweep(runs, TINY, tmp_path / "records")
+    records = runner.run_sweep(runs, TINY, tmp_path / "records")
     assert [r["status"] for r in records] == ["ok"] * len(runs), [r["error"] for r in records]
     by_id = {r["run_id"]: r for r in records}
     for record in records:
@@ -194,18 +188,18 @@ def test_every_study_runs_end_to_end_and_resumes(tmp_cache, tmp_path, monkeypatc
     # resumable: nothing reruns, and loading validates the records as the grid's
     called = []
     monkeypatch.setattr(ablations, "execute", lambda *a: called.append(a) or {})
-    again = sweep.run_sweep(runs, TINY, tmp_path / "records")
+    again = runner.run_sweep(runs, TINY, tmp_path / "records")
     assert called == [] and again == records
     path = tmp_path / "records" / "kmax-1-hallway-s0.json"
-    assert sweep.load_record(path, AblationRun) == by_id["kmax-1-hallway-s0"]
+    assert runner.load_record(path, AblationRun) == by_id["kmax-1-hallway-s0"]
     with pytest.raises(ValueError, match="malformed"):
-        sweep.load_record(path)  # not a Table 1 run
+        runner.load_record(path, table1.Run)  # not a Table 1 run
 
 
 def test_a_run_is_repeatable(tmp_cache, tmp_path):
     run = AblationRun("maps", "dm2-hard", "hallway", 0)
-    first = sweep.run_one(run, TINY, tmp_path / "a")
-    second = sweep.run_one(run, TINY, tmp_path / "b")
+    first = runner.run_one(run, TINY, tmp_path / "a")
+    second = runner.run_one(run, TINY, tmp_path / "b")
     assert first["status"] == second["status"] == "ok", first["error"]
     same = {k: v for k, v in first["metrics"].items() if k not in TIMINGS}
     again = {k: v for k, v in second["metrics"].items() if k not in TIMINGS}
@@ -216,13 +210,13 @@ def test_a_run_is_repeatable(tmp_cache, tmp_path):
 
 def test_cli_status(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
-    assert ablations._main(["status", "--profile", "quick", "--studies", "clusters"]) == 0
+    assert ablations.main(["status", "--profile", "quick", "--studies", "clusters"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == f"records in {ablations.results_folder(QUICK)}"
     assert [line.split()[:2] for line in lines[2:4]] == [["clusters", "8"], ["clusters", "32"]]
     assert lines[-1].split() == ["total", "0", "0", "0", "2"]
     with pytest.raises(SystemExit):
-        ablations._main(["run", "--jobs", "0"])
+        ablations.main(["run", "--jobs", "0"])
 
 
 def test_committed_ablation_records_are_current():
@@ -230,6 +224,6 @@ def test_committed_ablation_records_are_current():
     # finished (a change to what a run's configuration holds) would retrain its model there.
     folder = Path(__file__).resolve().parents[1] / "results" / "ablations"
     runs = ablation_runs(FULL)
-    checksums = sweep.walk_checksums(runs, FULL)
-    stale = [r.run_id for r in runs if not sweep.is_finished(r, FULL, folder, checksums[r.maze])]
+    checksums = runner.walk_checksums(runs, FULL)
+    stale = [r.run_id for r in runs if not runner.is_finished(r, FULL, folder, checksums[r.maze])]
     assert not stale, stale

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from pclast_lite.arm_data import collect_arm, get_arm_dataset, load_arm, save_arm
-from pclast_lite.config import DataConfig
+from pclast_lite.core.config.representation import DataConfig
+from pclast_lite.data.arm import collect_arm, get_arm_dataset, load_arm, save_arm
 from pclast_lite.envs import ARM_ENV_IDS
 from pclast_lite.envs.arm import (
     ACTION_SCALE,

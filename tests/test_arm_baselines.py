@@ -8,9 +8,6 @@ import pytest
 import torch
 from gymnasium.utils.env_checker import check_env
 
-from pclast_lite import sweep
-from pclast_lite.ablations import AblationRun
-from pclast_lite.arm_data import collect_arm
 from pclast_lite.baselines.agent import PolicyAgent
 from pclast_lite.baselines.arm import (
     POOLED_DIM,
@@ -25,9 +22,12 @@ from pclast_lite.baselines.arm import (
 )
 from pclast_lite.baselines.cql import CQL
 from pclast_lite.baselines.features import PairFeatures
-from pclast_lite.config import Settings
+from pclast_lite.core.config.settings import Settings
+from pclast_lite.data.arm import collect_arm
 from pclast_lite.envs.arm import PlanarArm, render_arm
 from pclast_lite.envs.arm_reach import ArmReachEnv
+from pclast_lite.experiments import runner, table1
+from pclast_lite.experiments.ablations import AblationRun
 
 ARM = PlanarArm()
 QUICK, FULL = Settings.for_profile("quick"), Settings.for_profile("full")
@@ -181,15 +181,15 @@ def test_arm_vae_fits_the_pooled_images(walk, one_torch_thread):
 
 
 def test_arm_runs_join_the_table1_grid():
-    arm = sweep.table1_runs(FULL, mazes=["arm"])
+    arm = table1.table1_runs(FULL, mazes=["arm"])
     assert len(arm) == 12 * len(FULL.arm.baseline_seeds)
     assert {r.seed for r in arm} == set(FULL.arm.baseline_seeds)
-    assert {r.maze for r in sweep.table1_runs(FULL)} == {"hallway", "rooms", "spiral", "arm"}
-    assert "arm" not in {r.maze for r in sweep.table1_runs(QUICK)}
-    assert sweep.Run("ppo", "image", "dense", "arm", 0).run_id == "ppo-image-dense-arm-s0"
+    assert {r.maze for r in table1.table1_runs(FULL)} == {"hallway", "rooms", "spiral", "arm"}
+    assert "arm" not in {r.maze for r in table1.table1_runs(QUICK)}
+    assert table1.Run("ppo", "image", "dense", "arm", 0).run_id == "ppo-image-dense-arm-s0"
     with pytest.raises(ValueError, match="maze must be one of"):
         AblationRun("kmax", "10", "arm", 0)
-    config = sweep.run_config(sweep.Run("cql", "pclast", "sparse", "arm", 0), FULL, "sha")
+    config = table1.run_config(table1.Run("cql", "pclast", "sparse", "arm", 0), FULL, "sha")
     assert config["data"]["walk_transitions"] == FULL.arm.walk_transitions
     assert "planner_rows" not in config["data"] and "representation_model" in config
 
@@ -235,13 +235,13 @@ def _tiny(settings):
 )
 def test_an_arm_run_records_and_repeats(row, tmp_path, tmp_cache, one_torch_thread):
     settings = _tiny(QUICK)
-    run = sweep.Run(*row, "arm", 0)
-    first = sweep.run_one(run, settings, tmp_path / "a")
+    run = table1.Run(*row, "arm", 0)
+    first = runner.run_one(run, settings, tmp_path / "a")
     assert first["status"] == "ok", first["error"]
-    again = sweep.run_one(run, settings, tmp_path / "b")
+    again = runner.run_one(run, settings, tmp_path / "b")
     timing = {"seconds"}.union(k for k in first["metrics"] if k.endswith("_ms"))
     same = {k: v for k, v in first["metrics"].items() if k not in timing}
     assert same == {k: v for k, v in again["metrics"].items() if k not in timing}
     assert first["curve"] == again["curve"]
     assert len(first["curve"]["steps"]) == 1
-    assert sweep.is_finished(run, settings, tmp_path / "a", sweep.run_walk(run, settings).sha256)
+    assert runner.is_finished(run, settings, tmp_path / "a", run.walk(settings).sha256)

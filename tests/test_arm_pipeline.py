@@ -6,12 +6,15 @@ import torch
 from torch.nn import functional as F
 
 import pclast_lite as pl
-from pclast_lite import arm_study
-from pclast_lite.arm_data import collect_arm
-from pclast_lite.config import ArmConfig, ModelConfig, Settings, TrainConfig
+from pclast_lite.core.config.representation import ModelConfig, TrainConfig
+from pclast_lite.core.config.settings import Settings
+from pclast_lite.core.config.studies import ArmConfig
+from pclast_lite.data.arm import collect_arm
 from pclast_lite.envs.arm import PlanarArm, end_effector, render_arm
-from pclast_lite.models import ConvEncoder, PclastModel, PooledEncoder
-from pclast_lite.training import train
+from pclast_lite.evaluation.harness import arm_env, arm_pairs
+from pclast_lite.experiments import arm_study
+from pclast_lite.representation.networks import ConvEncoder, PclastModel, PooledEncoder
+from pclast_lite.representation.training import train
 
 ARM = PlanarArm()
 TINY = {"latent_dim": 8, "inverse_hidden": 8, "map_hidden": 8, "map_dim": 3, "forward_hidden": 8}
@@ -94,8 +97,8 @@ def test_planner_acts_on_arm_images_and_rejects_maze_images(walk):
 def test_arm_pairs_are_seeded_and_budgeted():
     settings = Settings.for_profile("quick")
     config = ArmConfig(pairs=6)
-    pairs = arm_study.arm_pairs(ARM, config, settings)
-    again = arm_study.arm_pairs(ARM, config, settings)
+    pairs = arm_pairs(ARM, config, settings)
+    again = arm_pairs(ARM, config, settings)
     assert np.array_equal(pairs.poses[0], again.poses[0])
     np.testing.assert_allclose(pairs.goals, end_effector(pairs.poses[1]))
     moves = np.abs(pairs.goals - pairs.starts).max(axis=1)
@@ -106,7 +109,7 @@ def test_arm_pairs_are_seeded_and_budgeted():
 
 def test_evaluate_runs_arm_episodes_from_the_poses():
     settings = Settings.for_profile("quick")
-    pairs = arm_study.arm_pairs(ARM, ArmConfig(pairs=2), settings)
+    pairs = arm_pairs(ARM, ArmConfig(pairs=2), settings)
 
     class Still:
         def reset(self, goal_image):
@@ -115,7 +118,7 @@ def test_evaluate_runs_arm_episodes_from_the_poses():
         def act(self, observation):
             return np.zeros(2)
 
-    episodes, summary = pl.evaluate(Still(), pairs, make_env=arm_study.arm_env)
+    episodes, summary = pl.evaluate(Still(), pairs, make_env=arm_env)
     for episode, start in zip(episodes, pairs.starts, strict=True):
         np.testing.assert_allclose(episode.positions[0], start)
     assert summary["success_rate"] == 0.0
@@ -129,7 +132,7 @@ def test_cluster_purity_known_answers():
 
 def test_goal_image_of_the_pairs_matches_rendering():
     settings = Settings.for_profile("quick")
-    pairs = arm_study.arm_pairs(ARM, ArmConfig(pairs=1), settings)
-    env = arm_study.arm_env(ARM, 10)
+    pairs = arm_pairs(ARM, ArmConfig(pairs=1), settings)
+    env = arm_env(ARM, 10)
     _, info = env.reset(options={"start": pairs.poses[0][0], "goal": pairs.poses[1][0]})
     assert np.array_equal(info["goal_image"], render_arm(ARM, pairs.poses[1][0])[0])

@@ -32,11 +32,12 @@ from pclast_lite.baselines.goal_env import LatentGoalEnv, PairIndexEnv
 from pclast_lite.baselines.ppo import train_ppo
 from pclast_lite.baselines.rig import train_rig
 from pclast_lite.baselines.vae import PixelVAE, train_vae
-from pclast_lite.config import CQLConfig, PPOConfig, RIGConfig, Settings
+from pclast_lite.core.config.baselines import CQLConfig, PPOConfig, RIGConfig
+from pclast_lite.core.config.settings import Settings
 from pclast_lite.envs.maze import HALLWAY, MAX_ACTION
 from pclast_lite.envs.observation import position_to_index
 from pclast_lite.envs.point_maze import SUCCESS_DISTANCE, PointMazeEnv
-from pclast_lite.harness import Agent, evaluate, evaluation_set
+from pclast_lite.evaluation.harness import Agent, evaluate, evaluation_set
 
 OPEN = Maze(walls=[], name="open")
 QUICK, FULL = Settings.for_profile("quick"), Settings.for_profile("full")

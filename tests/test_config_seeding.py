@@ -6,9 +6,10 @@ import pytest
 import torch
 
 from pclast_lite import PointMazeEnv
-from pclast_lite.config import PROFILE_SIZES, PROFILES, DataConfig, Settings, current_profile
-from pclast_lite.progress import progress, quiet
-from pclast_lite.seeding import seed_everything
+from pclast_lite.core.config.representation import DataConfig
+from pclast_lite.core.config.settings import PROFILES, Settings, current_profile
+from pclast_lite.core.progress import progress, quiet
+from pclast_lite.core.seeding import seed_everything
 
 
 def test_profile_set_by_conftest():
@@ -56,10 +57,17 @@ def test_a_profile_changes_sizes_only():
     assert full.model == quick.model and full.planner == quick.planner
     assert full.abstraction == quick.abstraction
     assert (full.planning_data, full.planning_train) == (quick.planning_data, quick.planning_train)
-    for name in ("data", "train", "probe", "eval", "ppo", "cql", "rig"):
-        a, b = getattr(full, name).to_dict(), getattr(quick, name).to_dict()
-        differ = {k for k in a if a[k] != b[k]}
-        assert differ <= set(PROFILE_SIZES["full"][name]) | set(PROFILE_SIZES["quick"][name])
+    differ = {}
+    for item in dataclasses.fields(Settings):
+        if item.name != "profile":
+            a, b = getattr(full, item.name).to_dict(), getattr(quick, item.name).to_dict()
+            differ.update({(item.name, k): a[k] for k in a if a[k] != b[k]})
+    # Sizes, counts and selections (of mazes, seeds, rows) differ; no switch of behaviour does.
+    assert differ and all(
+        isinstance(v, int | float | tuple | list) and not isinstance(v, bool)
+        for v in differ.values()
+    ), differ
+    assert ("planner", "solver") not in differ and ("model", "encoder") not in differ
     assert full.output_subfolder == "" and quick.output_subfolder == "quick"
     assert full.planning_train_for(2).seed == 2 and full.planning_train.seed == 0
 
@@ -92,7 +100,7 @@ def test_data_config_frozen_and_dict():
 def test_a_field_added_later_is_recorded_only_away_from_its_default():
     # ModelConfig.contrastive_on came after the committed records and caches: at its default
     # (the behaviour they were made with) to_dict leaves it out, so their keys stay valid
-    from pclast_lite.config import ModelConfig
+    from pclast_lite.core.config.representation import ModelConfig
 
     default, ablation = ModelConfig(), ModelConfig(contrastive_on="phi")
     assert "contrastive_on" not in default.to_dict()
@@ -162,7 +170,7 @@ def _thread_count_and_square(x):
 
 
 def test_run_parallel_in_order_and_single_threaded():
-    from pclast_lite.device import run_parallel
+    from pclast_lite.core.device import run_parallel
 
     assert [r[1] for r in run_parallel(_thread_count_and_square, [(1,), (2,), (3,)], 1)] == [
         1,

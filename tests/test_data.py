@@ -4,10 +4,11 @@ import json
 import numpy as np
 import pytest
 
-import pclast_lite.data as data
+import pclast_lite as pl
+import pclast_lite.data.maze as data
 from pclast_lite import HALLWAY, ROOMS, SPIRAL, DataConfig, Maze
-from pclast_lite.data import SCHEMA_VERSION, collect, dataset_path, get_dataset, load, save
-from pclast_lite.io import arrays_sha256, json_sha256
+from pclast_lite.core.io import arrays_sha256, json_sha256
+from pclast_lite.data.maze import SCHEMA_VERSION, collect, dataset_path, get_dataset, load, save
 
 N = 2000
 
@@ -264,3 +265,21 @@ def test_dataset_states_are_free(hallway_data):
 def test_collect_bad_arguments(n, seed):
     with pytest.raises(ValueError):
         collect(HALLWAY, n, seed)
+
+
+def test_get_dataset_without_a_config_is_the_papers_walk_in_any_profile(tmp_cache, monkeypatch):
+    # No environment fallback: the default is the paper's 500K walk with seed 0,
+    # whatever PCLAST_PROFILE says; a short stand-in walk keeps the test fast.
+    asked = []
+
+    def short_walk(maze, num_transitions, seed):
+        asked.append((num_transitions, seed))
+        return collect(maze, 50, seed)
+
+    monkeypatch.setattr(data, "collect", short_walk)
+    monkeypatch.setattr(data, "save", lambda dataset, path: path)
+    for profile in ("quick", "full"):
+        monkeypatch.setenv("PCLAST_PROFILE", profile)
+        walk = pl.get_dataset("hallway")
+        assert len(walk) == 50 and walk.maze == pl.HALLWAY
+    assert asked == [(500_000, 0)] * 2

@@ -10,16 +10,10 @@ import torch
 from gymnasium.utils.env_checker import check_env
 
 from pclast_lite import HALLWAY
-from pclast_lite.config import ExoConfig, ModelConfig, Settings
-from pclast_lite.envs import EXO_ENV_IDS
-from pclast_lite.envs.exo_maze import (
-    ExoMazeEnv,
-    check_layout,
-    exo_index,
-    render_exo,
-    tile_layout,
-)
-from pclast_lite.exo_data import (
+from pclast_lite.core.config.representation import ModelConfig
+from pclast_lite.core.config.settings import Settings
+from pclast_lite.core.config.studies import ExoConfig
+from pclast_lite.data.exo import (
     QUALITIES,
     ExoDataset,
     GeodesicExpert,
@@ -28,13 +22,21 @@ from pclast_lite.exo_data import (
     load_exo,
     save_exo,
 )
-from pclast_lite.geometry import GeodesicOracle
-from pclast_lite.models import CompactEncoder
-from pclast_lite.representations import REPRESENTATIONS, get_representation, train_objective
-from pclast_lite.representations.common import info_nce
-from pclast_lite.representations.curl import CurlObjective, shift_index
-from pclast_lite.representations.driml import DrimlObjective
-from pclast_lite.representations.homer import HomerObjective
+from pclast_lite.envs import EXO_ENV_IDS
+from pclast_lite.envs.exo_maze import (
+    ExoMazeEnv,
+    check_layout,
+    exo_index,
+    render_exo,
+    tile_layout,
+)
+from pclast_lite.envs.geometry import GeodesicOracle
+from pclast_lite.representation.networks import CompactEncoder
+from pclast_lite.representation.objectives.common import info_nce
+from pclast_lite.representation.objectives.curl import CurlObjective, shift_index
+from pclast_lite.representation.objectives.driml import DrimlObjective
+from pclast_lite.representation.objectives.homer import HomerObjective
+from pclast_lite.representation.registry import REPRESENTATIONS, get_representation, train_objective
 
 CONFIG = replace(
     Settings.for_profile("quick").exo,
@@ -315,7 +317,7 @@ def test_exo_dataset_is_a_transition_dataset():
 
 
 def test_env_factory_repeats_an_evaluation_and_drops_distractors_on_request():
-    from pclast_lite.exo_study import ExoEnvFactory
+    from pclast_lite.experiments.exo_study import ExoEnvFactory
 
     def distractor_walks(factory):
         walks = []
@@ -354,9 +356,9 @@ def test_standardiser_and_a_cql_actor_on_features():
 
 
 def test_probe_errors_on_a_representation_that_is_the_truth():
-    from pclast_lite.config import ProbeConfig
-    from pclast_lite.exo_study import probe_errors
-    from pclast_lite.representations import Representation
+    from pclast_lite.core.config.representation import ProbeConfig
+    from pclast_lite.experiments.exo_study import probe_errors
+    from pclast_lite.representation.registry import Representation
 
     # Long enough that the agent's position says little about the time, and so about where
     # the distractor is: on a short walk a probe can learn the distractor from that alone.

@@ -6,10 +6,10 @@ import time
 import numpy as np
 import pytest
 
-from pclast_lite.config import EvalConfig
+from pclast_lite.core.config.planning import EvalConfig
 from pclast_lite.envs.maze import HALLWAY, Maze
 from pclast_lite.envs.observation import pixel_center
-from pclast_lite.harness import (
+from pclast_lite.evaluation.harness import (
     Agent,
     Episode,
     evaluate,

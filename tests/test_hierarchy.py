@@ -4,8 +4,8 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from pclast_lite.config import AbstractionConfig, PlannerConfig
-from pclast_lite.hierarchy import (
+from pclast_lite.core.config.planning import AbstractionConfig, PlannerConfig
+from pclast_lite.planning.hierarchy import (
     AbstractLevel,
     Hierarchy,
     build_hierarchy,

@@ -4,9 +4,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from pclast_lite.config import Settings
-from pclast_lite.io import arrays_sha256, atomic_write, write_json
-from pclast_lite.report import output_root, save_figure, save_results
+from pclast_lite.core.config.settings import Settings
+from pclast_lite.core.io import arrays_sha256, atomic_write, write_json
+from pclast_lite.core.outputs import output_root, save_figure, save_results
 
 RESULT_KEYS = {"name", "profile", "seeds", "config", "metrics", "seconds", "versions"}
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from pclast_lite.config import PlannerConfig
-from pclast_lite.low_level import (
+from pclast_lite.core.config.planning import PlannerConfig
+from pclast_lite.planning.low_level import (
     AcroCost,
     PclastCost,
     adam_plan,

@@ -7,9 +7,14 @@ import pytest
 import torch
 
 import pclast_lite as pl
-from pclast_lite import map_fit
-from pclast_lite.config import DataConfig, MapFitConfig, ModelConfig, TrainConfig
-from pclast_lite.models import PclastMap
+from pclast_lite.core.config.representation import (
+    DataConfig,
+    MapFitConfig,
+    ModelConfig,
+    TrainConfig,
+)
+from pclast_lite.representation import map_fit
+from pclast_lite.representation.networks import PclastMap
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

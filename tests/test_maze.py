@@ -18,7 +18,7 @@ from pclast_lite.envs.maze import (
 )
 
 # ---------------------------------------------------------------------------------------------
-# Independent geometry, written here on purpose (no pclast_lite.geometry).
+# Independent geometry, written here on purpose (no pclast_lite.envs.geometry).
 
 
 def _orient(ax, ay, bx, by, cx, cy):

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import pclast_lite as pl
+from pclast_lite.envs.geometry import segments_intersect
 from pclast_lite.envs.observation import position_to_index, position_to_pixel
-from pclast_lite.geometry import segments_intersect
-from pclast_lite.metrics import (
+from pclast_lite.evaluation.metrics import (
     PIXEL,
     cell_adjacency,
     distance_fidelity,
@@ -335,7 +335,7 @@ def test_probe_rmse_known_values():
 def test_fit_probe_learns_a_linear_code_of_the_position():
     import torch
 
-    from pclast_lite.metrics import fit_probe
+    from pclast_lite.evaluation.metrics import fit_probe
 
     rng = np.random.default_rng(0)
     positions = rng.uniform(0.05, 0.95, size=(4000, 2))
@@ -358,7 +358,7 @@ def test_fit_probe_learns_a_linear_code_of_the_position():
 def test_fit_probe_is_deterministic_and_checks_shapes():
     import torch
 
-    from pclast_lite.metrics import fit_probe
+    from pclast_lite.evaluation.metrics import fit_probe
 
     rng = np.random.default_rng(1)
     latents, positions = rng.normal(size=(500, 8)), rng.uniform(size=(500, 2))

@@ -1,13 +1,13 @@
-"""Shapes and exact identities of the networks in :mod:`pclast_lite.models`."""
+"""Shapes and exact identities of the networks in :mod:`pclast_lite.representation.networks`."""
 
 import numpy as np
 import pytest
 import torch
 
 import pclast_lite as pl
-from pclast_lite.config import ModelConfig
+from pclast_lite.core.config.representation import ModelConfig
 from pclast_lite.envs.observation import position_to_index, render_observations
-from pclast_lite.models import (
+from pclast_lite.representation.networks import (
     POOL_FACTORS,
     CompactEncoder,
     ForwardModel,

@@ -7,15 +7,22 @@ import pytest
 import torch
 
 import pclast_lite as pl
-from pclast_lite import planning
 from pclast_lite.baselines.features import pixel_positions
-from pclast_lite.config import AbstractionConfig, EvalConfig, ModelConfig, PlannerConfig, Settings
+from pclast_lite.core.config.planning import AbstractionConfig, EvalConfig, PlannerConfig
+from pclast_lite.core.config.representation import ModelConfig
+from pclast_lite.core.config.settings import Settings
 from pclast_lite.envs.maze import HALLWAY
-from pclast_lite.harness import evaluate, evaluation_set, run_episode
-from pclast_lite.hierarchy import build_hierarchy
-from pclast_lite.models import ForwardModel, InverseModel, PclastModel, RefinedNetworks
-from pclast_lite.planner import Planner
-from pclast_lite.planning import PLANNER_ROWS
+from pclast_lite.evaluation.harness import evaluate, evaluation_set, run_episode
+from pclast_lite.experiments import planner_rows
+from pclast_lite.experiments.planner_rows import PLANNER_ROWS
+from pclast_lite.planning.hierarchy import build_hierarchy
+from pclast_lite.planning.planner import Planner
+from pclast_lite.representation.networks import (
+    ForwardModel,
+    InverseModel,
+    PclastModel,
+    RefinedNetworks,
+)
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -101,18 +108,18 @@ def test_eval_settings_of_the_profiles():
 
 def test_evaluate_rows_rejects_unknown_rows():
     with pytest.raises(ValueError, match="unknown planner rows"):
-        planning.evaluate_rows(HALLWAY, 0, ["7-level"], Settings.for_profile("quick"))
+        planner_rows.evaluate_rows(HALLWAY, 0, ["7-level"], Settings.for_profile("quick"))
 
 
 def test_evaluate_grid_covers_every_maze_and_seed(tiny_model, monkeypatch, tmp_cache):
     # A tiny untrained model stands in for the full-profile one; the grid's bookkeeping is
     # what is under test.
     monkeypatch.setattr(
-        planning,
+        planner_rows,
         "planner_networks",
         lambda maze, seed, settings, data: (tiny_model, _refined(tiny_model)),
     )
-    monkeypatch.setattr(planning, "get_dataset", lambda maze, config: pl.collect(maze, 500, 0))
+    monkeypatch.setattr(planner_rows, "get_dataset", lambda maze, config: pl.collect(maze, 500, 0))
     settings = dataclasses.replace(
         Settings.for_profile("quick"),
         eval=EvalConfig(pairs=2, training_seeds=(0, 1), mazes=("hallway", "rooms"), budget_extra=1),
@@ -120,13 +127,15 @@ def test_evaluate_grid_covers_every_maze_and_seed(tiny_model, monkeypatch, tmp_c
         abstraction=AbstractionConfig(clusters=(4,)),
     )
     rows = ["low-level + PCLaSt", "2-level + PCLaSt"]
-    grid = planning.evaluate_grid(rows, settings)
+    grid = planner_rows.evaluate_grid(rows, settings)
     assert set(grid) == {("hallway", 0), ("hallway", 1), ("rooms", 0), ("rooms", 1)}
     for results in grid.values():
         assert list(results) == rows
         assert all(len(episodes) == 2 for episodes, _ in results.values())
         for _, summary in results.values():
-            failures = sum(summary[f"{k.replace(' ', '_')}_rate"] for k in planning.OUTCOME_KEYS)
+            failures = sum(
+                summary[f"{k.replace(' ', '_')}_rate"] for k in planner_rows.OUTCOME_KEYS
+            )
             assert failures + summary["success_rate"] == pytest.approx(100.0)
             assert summary["success_rate"] <= summary["success_rate_100"]
 
@@ -187,7 +196,7 @@ def test_a_new_wall_layout_end_to_end(tmp_cache):
         planner=PlannerConfig(samples=10, elites=2),
     )
     rows = ["low-level + PCLaSt", "2-level + PCLaSt", "3-level + PCLaSt"]
-    results = planning.evaluate_rows(maze, 0, rows, settings)
+    results = planner_rows.evaluate_rows(maze, 0, rows, settings)
     assert list(results) == rows
     for episodes, summary in results.values():
         assert len(episodes) == 3 and 0.0 <= summary["success_rate"] <= 100.0

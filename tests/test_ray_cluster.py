@@ -17,8 +17,8 @@ from pathlib import Path
 import joblib
 import pytest
 
-from pclast_lite import sweep
-from pclast_lite.config import Settings
+from pclast_lite.core.config.settings import Settings
+from pclast_lite.experiments import runner, table1
 
 if os.environ.get("PCLAST_REQUIRE_RAY") == "1":
     import ray
@@ -29,8 +29,8 @@ else:
 
 QUICK = Settings.for_profile("quick")
 RUNS = [
-    sweep.Run("cql", "image", "sparse", "hallway", 0),
-    sweep.Run("ppo", "image", "sparse", "hallway", 0),
+    table1.Run("cql", "image", "sparse", "hallway", 0),
+    table1.Run("ppo", "image", "sparse", "hallway", 0),
 ]
 # What may differ between two records of the same run: when it ran and how long things took.
 VOLATILE = {"seconds", "sha256", "versions"}
@@ -97,9 +97,9 @@ def test_sweep_on_a_ray_cluster_matches_the_default_backend(cluster, tmp_path):
     shared, local = tmp_path / "shared", tmp_path / "local"
     register_ray()
     with joblib.parallel_config(backend="ray"):
-        on_ray = sweep.run_sweep(RUNS, QUICK, shared, n_jobs=2)
+        on_ray = runner.run_sweep(RUNS, QUICK, shared, n_jobs=2)
     assert [r["status"] for r in on_ray] == ["ok", "ok"], [r["error"] for r in on_ray]
-    by_default = sweep.run_sweep(RUNS, QUICK, local, n_jobs=1)
+    by_default = runner.run_sweep(RUNS, QUICK, local, n_jobs=1)
     assert [_stable(r) for r in on_ray] == [_stable(r) for r in by_default]
     # The records were written by the cluster's worker processes, into the shared folder.
     assert sorted(p.name for p in Path(shared).glob("*.json")) == sorted(
@@ -107,6 +107,6 @@ def test_sweep_on_a_ray_cluster_matches_the_default_backend(cluster, tmp_path):
     )
     stamps = {p.name: p.stat().st_mtime_ns for p in Path(shared).glob("*.json")}
     with joblib.parallel_config(backend="ray"):
-        again = sweep.run_sweep(RUNS, QUICK, shared, n_jobs=2)
+        again = runner.run_sweep(RUNS, QUICK, shared, n_jobs=2)
     assert again == on_ray
     assert stamps == {p.name: p.stat().st_mtime_ns for p in Path(shared).glob("*.json")}

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pclast_lite import paper
-from pclast_lite.config import Settings
-from pclast_lite.sweep import ARM
-from pclast_lite.tables import PAPER_SETTINGS, paper_column
+from pclast_lite.core.config.settings import Settings
+from pclast_lite.experiments.table1 import ARM
+from pclast_lite.reporting import paper
+from pclast_lite.reporting.tables import PAPER_SETTINGS, paper_column
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")
@@ -262,3 +262,50 @@ def test_readme_arm_summary_quotes_notebook_08():
     for name in ("ACRO", "PCLaSt"):
         rows = [f"PPO + {name} ({reward})" for reward in ("dense", "sparse")]
         assert joined(rows) in bullet, name
+
+
+def _resolve(dotted: str) -> object:
+    """The object ``pclast_lite.<dotted>``: the longest importable module, then attributes."""
+    import importlib
+
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            value = importlib.import_module(".".join(["pclast_lite", *parts[:cut]]))
+        except ModuleNotFoundError:
+            continue
+        for name in parts[cut:]:
+            value = getattr(value, name)
+        return value
+    raise AssertionError(f"pclast_lite.{dotted} does not exist")
+
+
+def test_readme_paper_to_code_table_names_real_objects():
+    section = _section("## From the paper to the code")
+    rows = [line for line in section.splitlines() if line.startswith("| ") and "---" not in line]
+    names = [
+        name
+        for row in rows[1:]
+        for name in re.findall(r"`([a-z_]+(?:\.[A-Za-z_]+)+)`", row.split("|")[2])
+    ]
+    assert len(names) > 40, names
+    for name in names:
+        assert _resolve(name) is not None, name
+
+
+def test_readme_layout_lists_every_package_and_module():
+    block = re.search(r"```\n(pclast_lite/.*?)```", _section("## Layout"), flags=re.DOTALL)
+    entries = dict(
+        re.findall(r"^  (\w+/|[\w., ]+\.py)\s+(.*?)(?=^  \S|^\S)", block.group(1), re.M | re.S)
+    )
+    package = ROOT / "pclast_lite"
+    folders = sorted(p.name + "/" for p in package.iterdir() if (p / "__init__.py").is_file())
+    assert sorted(k for k in entries if k.endswith("/")) == folders
+    for folder in folders:
+        words = set(re.findall(r"[\w]+/?", entries[folder]))
+        for path in sorted((package / folder).iterdir()):
+            stem = path.stem if path.suffix == ".py" else path.name + "/"
+            if stem != "__init__" and path.name != "__pycache__":
+                assert stem in words, f"the layout of {folder} does not name {stem}"
+    tools = {p.name for p in package.glob("*.py")} - {"__init__.py"}
+    assert {t.strip() for k in entries if k.endswith(".py") for t in k.split(",")} == tools

@@ -7,15 +7,16 @@ import pytest
 import torch
 
 import pclast_lite as pl
-from pclast_lite import refine
-from pclast_lite.config import (
+from pclast_lite.core.config.planning import ForwardStudyConfig
+from pclast_lite.core.config.representation import (
     DataConfig,
-    ForwardStudyConfig,
     ModelConfig,
     RefineConfig,
     TrainConfig,
 )
 from pclast_lite.envs.observation import position_to_index
+from pclast_lite.representation import refine
+from pclast_lite.representation.training import train
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -30,7 +31,7 @@ def first_model(settings):
 @pytest.fixture(scope="module")
 def trained():
     walk = pl.collect(OPEN, 20_000, seed=0)
-    result = pl.training.train(walk, SMALL, TrainConfig(steps=400, batch_size=256, log_every=50))
+    result = train(walk, SMALL, TrainConfig(steps=400, batch_size=256, log_every=50))
     return result.model, walk
 
 

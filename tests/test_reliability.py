@@ -13,8 +13,10 @@ import pytest
 import torch
 
 import pclast_lite as pl
-from pclast_lite import data, io, sweep
-from pclast_lite.training import TrainResult, load_model, save_model
+from pclast_lite.core import io
+from pclast_lite.data import maze as data
+from pclast_lite.experiments import runner, table1
+from pclast_lite.representation.training import TrainResult, load_model, save_model
 
 # -- 1. a cached dataset must be the one requested ----------------------------------------------
 
@@ -50,40 +52,40 @@ def test_edited_dataset_meta_is_refused(tmp_path):
 
 
 def _fake_record(run, folder, profile="quick"):
-    record = sweep._new_record(run, profile)
+    record = runner._new_record(run, profile)
     record.update(status="ok", seconds=1.0, config={"any": 1})
     record["metrics"] = {"success_rate": 50.0}
-    return sweep._write_record(record, folder)
+    return runner._write_record(record, folder)
 
 
 def test_copied_record_does_not_finish_another_seed(tmp_path, monkeypatch):
-    monkeypatch.setattr(sweep, "run_config", lambda run, settings, sha: {"any": 1})
+    monkeypatch.setattr(table1, "run_config", lambda run, settings, sha: {"any": 1})
     quick, full = pl.Settings.for_profile("quick"), pl.Settings.for_profile("full")
-    s0 = sweep.Run("ppo", "image", "dense", "hallway", 0)
-    s1 = sweep.Run("ppo", "image", "dense", "hallway", 1)
+    s0 = table1.Run("ppo", "image", "dense", "hallway", 0)
+    s1 = table1.Run("ppo", "image", "dense", "hallway", 1)
     _fake_record(s0, tmp_path)
-    assert sweep.is_finished(s0, quick, tmp_path, "sha")
+    assert runner.is_finished(s0, quick, tmp_path, "sha")
     shutil.copy(tmp_path / f"{s0.run_id}.json", tmp_path / f"{s1.run_id}.json")
-    assert not sweep.is_finished(s1, quick, tmp_path, "sha")
+    assert not runner.is_finished(s1, quick, tmp_path, "sha")
     # a record of another profile does not count either
-    assert not sweep.is_finished(s0, full, tmp_path, "sha")
+    assert not runner.is_finished(s0, full, tmp_path, "sha")
 
 
 def test_record_with_malformed_metrics_is_refused(tmp_path):
-    run = sweep.Run("ppo", "image", "dense", "hallway", 0)
+    run = table1.Run("ppo", "image", "dense", "hallway", 0)
     record = _fake_record(run, tmp_path)
     record["metrics"] = "fifty"
-    record["sha256"] = sweep._checksum(record)
+    record["sha256"] = runner._checksum(record)
     (tmp_path / f"{run.run_id}.json").write_text(json.dumps(record))
     with pytest.raises(ValueError, match="metrics"):
-        sweep.load_record(tmp_path / f"{run.run_id}.json")
+        runner.load_record(tmp_path / f"{run.run_id}.json", table1.Run)
 
 
 def test_undecodable_record_names_its_path(tmp_path):
     path = tmp_path / "ppo-image-dense-hallway-s0.json"
     path.write_bytes(b"\xff\xfe\x00garbage")
     with pytest.raises(ValueError, match=r"ppo-image-dense-hallway-s0\.json"):
-        sweep.load_record(path)
+        runner.load_record(path, table1.Run)
 
 
 # -- 3 and 11. Maze.step validates its input ---------------------------------------------------
@@ -180,7 +182,7 @@ def test_wrong_config_types_fail_before_any_file_is_written(tmp_cache):
 
 
 def test_training_that_diverges_is_not_saved(tmp_cache, monkeypatch):
-    from pclast_lite import training
+    from pclast_lite.representation import training
 
     def poisoned(model, dataset, batch):
         loss, log = original(model, dataset, batch)
@@ -249,8 +251,7 @@ def test_malformed_checkpoint_is_a_value_error(tmp_path, payload):
 _KILLED_WRITER = textwrap.dedent(
     """
     import os, signal, sys
-    from pclast_lite import io
-
+    from pclast_lite.core import io
     def write(handle):
         handle.write(b"x" * 1000)
         handle.flush()

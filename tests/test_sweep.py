@@ -6,21 +6,12 @@ from types import SimpleNamespace
 import pytest
 import torch
 
-import pclast_lite.sweep as sweep
-from pclast_lite.config import Settings
-from pclast_lite.device import run_parallel
-from pclast_lite.sweep import (
-    RECORD_KEYS,
-    TABLE1_ROWS,
-    Run,
-    is_finished,
-    load_record,
-    results_folder,
-    run_config,
-    run_one,
-    run_sweep,
-    table1_runs,
-)
+import pclast_lite.experiments.runner as runner
+import pclast_lite.experiments.table1 as table1
+from pclast_lite.core.config.settings import Settings
+from pclast_lite.core.device import run_parallel
+from pclast_lite.experiments.runner import RECORD_KEYS, is_finished, load_record, run_one, run_sweep
+from pclast_lite.experiments.table1 import TABLE1_ROWS, Run, results_folder, run_config, table1_runs
 
 
 @pytest.fixture
@@ -39,8 +30,8 @@ def fake_execute(monkeypatch):
             "curve_unit": "environment steps",
         }
 
-    monkeypatch.setattr(sweep, "execute", execute)
-    monkeypatch.setattr(sweep, "get_dataset", _stub_walk)
+    monkeypatch.setattr(table1, "execute", execute)
+    monkeypatch.setattr(table1, "get_dataset", _stub_walk)
     return calls, failing
 
 
@@ -101,20 +92,20 @@ def test_record_schema_and_validation(tmp_path, fake_execute):
     assert record["config"]["method"]["gradient_steps"] == 200
     assert record["config"]["dataset_sha256"] == "sha-of-hallway"
     assert "stable-baselines3" in record["versions"]
-    assert load_record(path) == record
+    assert load_record(path, Run) == record
     assert "training_seeds" not in record["config"]["eval"]
     text = json.loads(path.read_text())
     text["metrics"]["success_rate"] = 99.0
     path.write_text(json.dumps(text))
     with pytest.raises(ValueError, match="checksum"):
-        load_record(path)
+        load_record(path, Run)
     text["schema_version"] = 99
     path.write_text(json.dumps(text))
     with pytest.raises(ValueError, match="schema version"):
-        load_record(path)
+        load_record(path, Run)
     path.write_text("{not json")
     with pytest.raises(ValueError, match="not a readable JSON"):
-        load_record(path)
+        load_record(path, Run)
     assert not is_finished(run, QUICK, tmp_path, "sha-of-hallway")
 
 
@@ -147,7 +138,7 @@ def test_a_changed_config_reruns(tmp_path, fake_execute, monkeypatch):
     runs = table1_runs(QUICK, methods=["cql"], representations=["image"])
     run_sweep(runs, QUICK, tmp_path)
     monkeypatch.setattr(
-        sweep, "get_dataset", lambda maze, config: SimpleNamespace(maze=maze, sha256="other")
+        table1, "get_dataset", lambda maze, config: SimpleNamespace(maze=maze, sha256="other")
     )
     assert not is_finished(runs[0], QUICK, tmp_path, "other")
     run_sweep(runs, QUICK, tmp_path)
@@ -157,26 +148,82 @@ def test_a_changed_config_reruns(tmp_path, fake_execute, monkeypatch):
 def test_cli_status_and_run(tmp_path, fake_execute, monkeypatch, capsys):
     monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
     argv = ["--profile", "quick", "--methods", "ppo", "--representations", "acro"]
-    assert sweep._main(["status", *argv]) == 0
+    assert table1.main(["status", *argv]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[1].split() == ["row", "ok", "failed", "invalid", "missing"]
     assert lines[2].split()[-4:] == ["0", "0", "0", "1"] and lines[2].startswith("PPO + ACRO")
     assert lines[-1].split() == ["total", "0", "0", "0", "2"]
-    assert sweep._main(["table1", *argv]) == 0
+    assert table1.main(["run", *argv]) == 0
     assert "2 of 2 runs ok" in capsys.readouterr().out
-    sweep._main(["status", *argv])
+    table1.main(["status", *argv])
     assert capsys.readouterr().out.splitlines()[-1].split() == ["total", "2", "0", "0", "0"]
     _, failing = fake_execute
     failing.add("ppo-acro-sparse-hallway-s0")
     (results_folder(QUICK) / "ppo-acro-sparse-hallway-s0.json").unlink()
-    assert sweep._main(["table1", *argv]) == 1
+    assert table1.main(["run", *argv]) == 1
     assert "failed: ppo-acro-sparse-hallway-s0" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        sweep._main(["table1", "--jobs", "0"])
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["run", "--jobs", "0"], "--jobs must be at least 1"),
+        (["status", "--seeds", "-1"], "seed must be a non-negative int"),
+        (["status", "--seeds", "0", "0"], "--seeds lists a value twice"),
+        (["status", "--mazes", "arm", "--profile", "quick"], "the filters select no run"),
+        (["status", "--methods", "dqn"], "invalid choice"),
+        (["walk"], "invalid choice"),
+    ],
+)
+def test_cli_usage_errors_exit_2_with_one_line(argv, message, capsys):
+    with pytest.raises(SystemExit) as stop:
+        table1.main(argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err.splitlines()[-1] and "Traceback" not in err
+
+
+def test_one_command_line_dispatches_and_answers_help_at_once():
+    import subprocess
+    import sys
+    import time
+
+    start = time.perf_counter()
+    out = subprocess.run(
+        [sys.executable, "-m", "pclast_lite", "--help"], capture_output=True, text=True
+    )
+    assert out.returncode == 0 and time.perf_counter() - start < 5.0
+    assert all(name in out.stdout for name in ("table1", "ablations", "reproduce", "bench"))
+    assert (
+        "torch"
+        not in subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                "import sys, runpy; sys.argv = ['x', '--help']\n"
+                "try:\n    runpy.run_module('pclast_lite', run_name='__main__')\n"
+                "except SystemExit:\n    pass\nprint(' '.join(sys.modules))",
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.split()
+    )
+    for argv, code in (([], 2), (["sweep"], 2), (["table1", "--help"], 0)):
+        done = subprocess.run([sys.executable, "-m", "pclast_lite", *argv], capture_output=True)
+        assert done.returncode == code, (argv, done.stderr)
+
+
+def test_the_runner_takes_runspec_runs_only(tmp_path):
+    with pytest.raises(TypeError, match="RunSpec"):
+        run_sweep([object()], QUICK, tmp_path)
+    with pytest.raises(TypeError, match="list of RunSpec"):
+        run_sweep("ppo-acro-dense-hallway-s0", QUICK, tmp_path)
+    assert isinstance(Run("ppo", "acro", "dense", "hallway", 0), runner.RunSpec)
 
 
 def _resign(path, record):
-    record["sha256"] = sweep._checksum(record)
+    record["sha256"] = runner._checksum(record)
     path.write_text(json.dumps(record))
 
 
@@ -197,7 +244,7 @@ def test_load_record_rejects_malformed_records(tmp_path, fake_execute, change, m
     change(record)
     _resign(path, record)  # a valid checksum, so the check under test is the one that fires
     with pytest.raises(ValueError, match=match):
-        load_record(path)
+        load_record(path, Run)
     assert not is_finished(run, QUICK, tmp_path, "sha-of-hallway")
 
 
@@ -232,13 +279,13 @@ def test_a_dead_worker_leaves_failed_records(tmp_path, fake_execute, monkeypatch
         function(*calls_args[0])
         raise RuntimeError("A worker process managed by the executor was unexpectedly terminated")
 
-    monkeypatch.setattr(sweep, "run_parallel", dying_pool)
+    monkeypatch.setattr(runner, "run_parallel", dying_pool)
     records = run_sweep(runs, QUICK, tmp_path, n_jobs=2)
     assert [r["status"] for r in records].count("ok") == 1
     dead = [r for r in records if r["status"] == "failed"]
     assert len(dead) == 2 and all("unexpectedly terminated" in r["error"] for r in dead)
     assert len(calls) == 1
-    monkeypatch.setattr(sweep, "run_parallel", run_parallel)
+    monkeypatch.setattr(runner, "run_parallel", run_parallel)
     again = run_sweep(runs, QUICK, tmp_path)  # the next call retries the two
     assert [r["status"] for r in again] == ["ok"] * 3 and len(calls) == 3
 
@@ -250,7 +297,7 @@ def test_runs_are_single_threaded_wherever_they_run(tmp_path, fake_execute, monk
         seen.append(torch.get_num_threads())
         return {"metrics": {}, "curve": {"steps": [], "success_rate": []}, "curve_unit": ""}
 
-    monkeypatch.setattr(sweep, "execute", execute)
+    monkeypatch.setattr(table1, "execute", execute)
     before = torch.get_num_threads()
     torch.set_num_threads(2)
     try:
@@ -266,6 +313,6 @@ def test_committed_table1_records_are_current():
     # sweep again. The walks are collected (a few seconds each) if the cache lacks them.
     folder = Path(__file__).resolve().parents[1] / "results" / "table1"
     runs = table1_runs(FULL)
-    checksums = sweep.walk_checksums(runs, FULL)
+    checksums = runner.walk_checksums(runs, FULL)
     stale = [r.run_id for r in runs if not is_finished(r, FULL, folder, checksums[r.maze])]
     assert not stale, stale

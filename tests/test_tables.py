@@ -6,9 +6,9 @@ from dataclasses import asdict
 
 import pytest
 
-from pclast_lite import paper, tables
-from pclast_lite.config import Settings
-from pclast_lite.sweep import TABLE1_ROWS, Run
+from pclast_lite.core.config.settings import Settings
+from pclast_lite.experiments.table1 import TABLE1_ROWS, Run
+from pclast_lite.reporting import paper, tables
 
 
 def _record(method, representation, reward, maze, seed, success):

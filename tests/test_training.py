@@ -11,17 +11,20 @@ import torch
 from torch import nn
 
 import pclast_lite as pl
-import pclast_lite.training as training
-from pclast_lite.config import DataConfig, ModelConfig, TrainConfig
-from pclast_lite.models import PclastModel
-from pclast_lite.training import (
-    SCHEMA_VERSION,
-    Batch,
-    TrainResult,
+import pclast_lite.representation.losses as losses
+import pclast_lite.representation.training as training
+from pclast_lite.core.config.representation import DataConfig, ModelConfig, TrainConfig
+from pclast_lite.representation.losses import (
     action_bins,
     contrastive_loss,
     forward_loss,
     inverse_loss,
+)
+from pclast_lite.representation.networks import ForwardModel, PclastMap, PclastModel
+from pclast_lite.representation.training import (
+    SCHEMA_VERSION,
+    Batch,
+    TrainResult,
     load_model,
     sample_batch,
     save_model,
@@ -110,7 +113,7 @@ def _softplus(x):
 
 
 def test_contrastive_loss_hand_computed_identity_map():
-    psi = training.PclastMap(latent_dim=2, hidden_dim=4, out_dim=2)
+    psi = PclastMap(latent_dim=2, hidden_dim=4, out_dim=2)
     psi.net = nn.Identity()
     with torch.no_grad():
         psi.alpha.fill_(math.log(2.0))  # e^α = 2
@@ -130,7 +133,7 @@ def test_contrastive_loss_hand_computed_identity_map():
 
 def test_contrastive_loss_matches_numpy_from_psi_outputs():
     torch.manual_seed(0)
-    psi = training.PclastMap(latent_dim=8, hidden_dim=12, out_dim=3)
+    psi = PclastMap(latent_dim=8, hidden_dim=12, out_dim=3)
     with torch.no_grad():
         psi.alpha.fill_(0.7)
         psi.beta.fill_(-1.3)
@@ -151,7 +154,7 @@ def test_contrastive_loss_matches_numpy_from_psi_outputs():
 
 
 def test_contrastive_loss_is_stable_for_large_distances():
-    psi = training.PclastMap(latent_dim=1, hidden_dim=4, out_dim=1)
+    psi = PclastMap(latent_dim=1, hidden_dim=4, out_dim=1)
     psi.net = nn.Identity()
     s_t = torch.zeros(1, 1)
     loss, _ = contrastive_loss(psi, s_t, torch.full((1, 1), 1e3), torch.full((1, 1), 1e3))
@@ -162,7 +165,7 @@ def test_contrastive_loss_is_stable_for_large_distances():
 
 def test_forward_loss_matches_numpy():
     torch.manual_seed(0)
-    delta = training.ForwardModel(latent_dim=5, hidden_dim=7)
+    delta = ForwardModel(latent_dim=5, hidden_dim=7)
     with torch.no_grad():  # spread log σ so that the log σ term matters
         delta.net[-1].weight.mul_(20)
     s_t, s_next = torch.randn(9, 5), torch.randn(9, 5)
@@ -328,7 +331,7 @@ def test_contrastive_on_phi_trains_the_encoder_and_psi_is_the_identity(walk300):
         t = torch.as_tensor(batch.t)
         anchor = model.encode_at(walk300, batch.t)
         anchor = anchor if target == "phi" else anchor.detach()
-        loss, _ = training.map_objective(model, walk300, anchor, batch.t, batch.d, batch.r)
+        loss, _ = losses.map_objective(model, walk300, anchor, batch.t, batch.d, batch.r)
         loss.backward()
         grads[target] = [p.grad for p in model.encoder.parameters()]
         if target == "phi":
@@ -351,9 +354,9 @@ def test_contrastive_on_phi_training_step_adds_the_map_gradient(step_setup):
 
     def encoder_grads(with_map):
         model.zero_grad(set_to_none=True)
-        inv, s_t, _ = training.inverse_objective(model, dataset, batch.t, batch.k)
+        inv, s_t, _ = losses.inverse_objective(model, dataset, batch.t, batch.k)
         if with_map:
-            ctr, _ = training.map_objective(model, dataset, s_t, batch.t, batch.d, batch.r)
+            ctr, _ = losses.map_objective(model, dataset, s_t, batch.t, batch.d, batch.r)
             inv = inv + ctr
         inv.backward()
         return _encoder_grads(model)
@@ -377,14 +380,14 @@ def test_contrastive_on_is_validated():
 
 def test_k_max_1_is_exactly_a_one_step_inverse_model(walk300):
     # K_max = 1: every k is 1, so eq. (2) is eq. (1) on consecutive pairs (x_t, x_{t+1}), the
-    # one-step inverse model that pclast_lite.refine fits on a frozen φ
+    # one-step inverse model that pclast_lite.representation.refine fits on a frozen φ
     config = _config(k_max=1, d_m=1)
     batch = sample_batch(len(walk300), config, 200, np.random.default_rng(3))
     assert np.all(batch.k == 1)
     torch.manual_seed(0)
     model = PclastModel(config)
     assert model.inverse.k_embedding.num_embeddings == 2
-    loss, s_t, _ = training.inverse_objective(model, walk300, batch.t, batch.k)
+    loss, s_t, _ = losses.inverse_objective(model, walk300, batch.t, batch.k)
     s_next = model.encode_at(walk300, batch.t + 1)
     a_t = torch.as_tensor(walk300.actions[batch.t], dtype=torch.float32)
     ones = torch.ones(len(batch.t), dtype=torch.long)
@@ -780,7 +783,7 @@ def test_planning_model_uses_the_settings_planning_stage(tmp_cache, monkeypatch)
 _CONCURRENT_TRAIN = """
 import sys
 import pclast_lite as pl
-from pclast_lite import training
+from pclast_lite.representation import training
 from tests.test_training import CACHE_DATA, CACHE_MODEL
 trained = []
 real = training.train

@@ -6,7 +6,7 @@
 * :mod:`~pclast_lite.baselines.ppo`, :mod:`~pclast_lite.baselines.cql`,
   :mod:`~pclast_lite.baselines.vae` and :mod:`~pclast_lite.baselines.rig`: the learners.
 
-:mod:`pclast_lite.sweep` runs them over mazes and seeds.
+:mod:`pclast_lite.experiments.table1` runs them over mazes and seeds.
 """
 
 from pclast_lite.baselines.agent import LearningCurve, PolicyAgent, curve_pairs

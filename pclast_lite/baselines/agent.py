@@ -1,4 +1,5 @@
-"""A trained baseline policy as a harness :class:`~pclast_lite.harness.Agent`, and learning curves.
+"""A trained baseline policy as a harness :class:`~pclast_lite.evaluation.harness.Agent`, and
+learning curves.
 
 The harness runs any object with ``reset(goal_image)`` and ``act(observation)``, so a baseline
 is scored on the same pairs, with the same budget and success rule, as the planners. A policy
@@ -20,10 +21,10 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import Logger
 
 from pclast_lite.baselines.features import image_index
-from pclast_lite.config import EvalConfig
+from pclast_lite.core.config.planning import EvalConfig
+from pclast_lite.core.progress import progress_bar
 from pclast_lite.envs.maze import MAX_ACTION, Maze
-from pclast_lite.harness import EnvFactory, EvaluationSet, evaluate, evaluation_set
-from pclast_lite.progress import progress_bar
+from pclast_lite.evaluation.harness import EnvFactory, EvaluationSet, evaluate, evaluation_set
 
 CURVE_PAIRS = 20
 """Start/goal pairs of each learning-curve evaluation."""
@@ -38,7 +39,7 @@ Observe = Callable[[np.ndarray], Any]
 
 
 class PolicyAgent:
-    """Runs a trained ``policy`` in the harness: a :class:`~pclast_lite.harness.Agent`.
+    """Runs a trained ``policy`` in the harness: a :class:`~pclast_lite.evaluation.harness.Agent`.
 
     ``observe`` turns the harness's images into what the policy reads (default: the pixel
     index of a maze's one-hot image).

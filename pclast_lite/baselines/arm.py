@@ -6,19 +6,20 @@ is an RGB scene whose pixels all depend on the pose, so here every baseline sees
 computed from the image itself, by one of Table 1's four inputs (:class:`ArmInputs`):
 
 * ``image``: the image average-pooled by 4 (:func:`pooled_pixels`: 3 × 21 × 21 = 1323 values,
-  the fine grid of φ's :class:`~pclast_lite.models.PooledEncoder`), read by a first layer the
-  learner trains, as the mazes' image rows learn theirs on the raw one-hot image. A layer on
-  the full 21,168 values would cost 16 times as much per update;
-* ``acro``: φ(x) and ``pclast``: ψ(φ(x)) of the arm's model (:func:`arm_study.arm_model
-  <pclast_lite.arm_study.arm_model>`, the model of the planner rows);
+  the fine grid of φ's :class:`~pclast_lite.representation.networks.PooledEncoder`), read by a first
+  layer the learner trains, as the mazes' image rows learn theirs on the raw one-hot image. A layer
+  on the full 21,168 values would cost 16 times as much per update;
+* ``acro``: φ(x) and ``pclast``: ψ(φ(x)) of the arm's model (:func:`arm_model
+  <pclast_lite.representation.training.arm_model>`, the model of the planner rows);
 * ``vae``: the posterior mean of RIG's VAE (:class:`ArmVAE`) fitted to the walk's pooled images.
 
 Each is standardised on the walk's images (:class:`~pclast_lite.baselines.features.Standardiser`).
 The learners are the mazes': PPO on :class:`ArmPairEnv` (``[input(x), input(x_goal)]`` and the
 arm's dense or sparse reward), CQL on the walk with one feature row per walk state, RIG's SAC
 with hindsight goals on :class:`ArmLatentGoalEnv`. All are scored by the harness on notebook
-08's start and goal poses (:func:`arm_study.arm_pairs <pclast_lite.arm_study.arm_pairs>`), the
-pairs of the planner rows, with the same budgets and success radius.
+08's start and goal poses (:func:`arm_pairs
+<pclast_lite.evaluation.harness.arm_pairs>`), the pairs of the planner rows, with the same
+budgets and success radius.
 """
 
 from __future__ import annotations
@@ -36,8 +37,6 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 from torch.nn import functional as F
 
-from pclast_lite import arm_study
-from pclast_lite.arm_data import ArmDataset
 from pclast_lite.baselines.agent import CURVE_PAIRS, LearningCurve, Policy, Scorer
 from pclast_lite.baselines.cql import RelabelledWalk, train_cql
 from pclast_lite.baselines.features import Standardiser
@@ -45,13 +44,16 @@ from pclast_lite.baselines.goal_env import scaled_action
 from pclast_lite.baselines.ppo import fit_ppo
 from pclast_lite.baselines.rig import fit_rig
 from pclast_lite.baselines.vae import sample_and_kl
-from pclast_lite.config import RIGConfig, Settings
-from pclast_lite.device import DEVICE, with_threads
+from pclast_lite.core.config.baselines import RIGConfig
+from pclast_lite.core.config.settings import Settings
+from pclast_lite.core.device import DEVICE, with_threads
+from pclast_lite.core.progress import progress
+from pclast_lite.core.seeding import seed_everything
+from pclast_lite.data.arm import ArmDataset
 from pclast_lite.envs.arm import IMAGE_SIZE
 from pclast_lite.envs.arm_reach import ArmReachEnv
-from pclast_lite.harness import EvaluationSet
-from pclast_lite.progress import progress
-from pclast_lite.seeding import seed_everything
+from pclast_lite.evaluation.harness import EvaluationSet, arm_env, arm_pairs
+from pclast_lite.representation.training import arm_model
 
 POOL = 4
 """Side of the pixel blocks the ``image`` input averages (84 → 21)."""
@@ -195,7 +197,7 @@ def arm_inputs(
     if representation == "image":
         encode = pooled_pixels
     elif representation in ("acro", "pclast"):
-        model = arm_study.arm_model(settings.arm, dataset, settings, seed).model
+        model = arm_model(settings.arm, dataset, settings, seed).model
         # Frozen copies in evaluation mode: the learners call them once per environment step,
         # where switching the whole model's mode (PclastModel.encode_images) cost 3x the forward.
         encoder = copy.deepcopy(model.encoder).eval()
@@ -343,7 +345,7 @@ def curve_pairs(dataset: ArmDataset, settings: Settings) -> EvaluationSet:
     """The learning-curve poses: :data:`CURVE_PAIRS` pairs drawn with the next pair seed."""
     evaluation = dataclasses.replace(settings.eval, pair_seed=settings.eval.pair_seed + 1)
     config = dataclasses.replace(settings.arm, pairs=CURVE_PAIRS)
-    return arm_study.arm_pairs(dataset.arm, config, dataclasses.replace(settings, eval=evaluation))
+    return arm_pairs(dataset.arm, config, dataclasses.replace(settings, eval=evaluation))
 
 
 @with_threads
@@ -359,7 +361,7 @@ def train_arm_baseline(
     (on :func:`curve_pairs`) and what the learner recorded (steps, losses)."""
     seed_everything(seed)
     inputs, extra = arm_inputs(representation, dataset, settings, seed)
-    score = Scorer(curve_pairs(dataset, settings), inputs, arm_study.arm_env)
+    score = Scorer(curve_pairs(dataset, settings), inputs, arm_env)
     obstacles = dataset.arm.obstacles
     if method == "ppo":
         config = settings.ppo

@@ -41,15 +41,15 @@ from torch.nn import functional as F
 
 from pclast_lite.baselines.agent import LearningCurve, Policy, Scorer, checkpoints
 from pclast_lite.baselines.features import PairFeatures, PixelAdam
-from pclast_lite.config import CQLConfig
-from pclast_lite.data import TransitionDataset
-from pclast_lite.device import DEVICE, with_threads
+from pclast_lite.core.config.baselines import CQLConfig
+from pclast_lite.core.device import DEVICE, with_threads
+from pclast_lite.core.progress import progress
+from pclast_lite.core.seeding import seed_everything
+from pclast_lite.data.maze import TransitionDataset
 from pclast_lite.envs.maze import MAX_ACTION
 from pclast_lite.envs.observation import position_to_index
 from pclast_lite.envs.point_maze import SUCCESS_DISTANCE
-from pclast_lite.harness import EvaluationSet
-from pclast_lite.progress import progress
-from pclast_lite.seeding import seed_everything
+from pclast_lite.evaluation.harness import EvaluationSet
 
 LOG_STD_RANGE = (-5.0, 2.0)
 """Clamp of the actor's log standard deviation."""

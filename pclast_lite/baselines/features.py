@@ -25,7 +25,7 @@ from torch import nn
 
 from pclast_lite.envs.maze import Maze
 from pclast_lite.envs.observation import GRID_SIZE, pixel_center, position_to_index
-from pclast_lite.models import PclastModel
+from pclast_lite.representation.networks import PclastModel
 
 PIXELS = GRID_SIZE * GRID_SIZE
 """Number of observation pixels, hence of distinct one-hot observations."""

@@ -30,10 +30,10 @@ from pclast_lite.baselines.agent import (
 )
 from pclast_lite.baselines.features import PairIndexExtractor, PixelAdam
 from pclast_lite.baselines.goal_env import PairIndexEnv
-from pclast_lite.config import PPOConfig
-from pclast_lite.device import DEVICE, with_threads
+from pclast_lite.core.config.baselines import PPOConfig
+from pclast_lite.core.device import DEVICE, with_threads
 from pclast_lite.envs.maze import Maze
-from pclast_lite.harness import EvaluationSet
+from pclast_lite.evaluation.harness import EvaluationSet
 
 
 def ppo_policy(model: PPO) -> Policy:

@@ -27,10 +27,10 @@ from pclast_lite.baselines.agent import (
 )
 from pclast_lite.baselines.features import GoalDictExtractor
 from pclast_lite.baselines.goal_env import LatentGoalEnv
-from pclast_lite.config import RIGConfig
-from pclast_lite.device import DEVICE, with_threads
+from pclast_lite.core.config.baselines import RIGConfig
+from pclast_lite.core.device import DEVICE, with_threads
 from pclast_lite.envs.maze import Maze
-from pclast_lite.harness import EvaluationSet
+from pclast_lite.evaluation.harness import EvaluationSet
 
 
 def sac_policy(model: SAC) -> Policy:

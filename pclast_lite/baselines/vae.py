@@ -4,10 +4,11 @@ RIG first explores with a simple policy, then fits a VAE to the images it saw an
 VAE's latent space. Ours is fitted to the offline random walk (the same exploration data the
 other representations get), on one-hot images:
 
-* encoder ``q(z | x)``: φ's architecture (:class:`~pclast_lite.models.CompactEncoder`: the
-  image sum-pooled to five grids, a linear map each, LeakyReLU, a linear layer) with the mean
-  and log-variance of a diagonal Gaussian as output, so that the representations of Table 1
-  differ in their training objective, not in their network;
+* encoder ``q(z | x)``: φ's architecture
+  (:class:`~pclast_lite.representation.networks.CompactEncoder`: the image sum-pooled to five grids,
+  a linear map each, LeakyReLU, a linear layer) with the mean and log-variance of a diagonal
+  Gaussian as output, so that the representations of Table 1 differ in their training objective, not
+  in their network;
 * decoder ``p(x | z)``: a hidden layer, then logits on the same five grids, upsampled and summed
   into 10,000 logits of a categorical over the lit pixel (the exact likelihood of a one-hot
   image, where a per-pixel Bernoulli would learn "all dark"). The shared coarse grids give both
@@ -31,13 +32,13 @@ from torch import nn
 from torch.nn import functional as F
 
 from pclast_lite.baselines.features import PIXELS, normalise_table
-from pclast_lite.config import RIGConfig
-from pclast_lite.data import TransitionDataset
-from pclast_lite.device import DEVICE, with_threads
+from pclast_lite.core.config.baselines import RIGConfig
+from pclast_lite.core.device import DEVICE, with_threads
+from pclast_lite.core.progress import progress
+from pclast_lite.core.seeding import seed_everything
+from pclast_lite.data.maze import TransitionDataset
 from pclast_lite.envs.observation import GRID_SIZE, position_to_index
-from pclast_lite.models import POOL_FACTORS, CompactEncoder
-from pclast_lite.progress import progress
-from pclast_lite.seeding import seed_everything
+from pclast_lite.representation.networks import POOL_FACTORS, CompactEncoder
 
 
 def sample_and_kl(mean: torch.Tensor, log_var: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

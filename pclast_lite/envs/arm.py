@@ -26,7 +26,7 @@ end-effector. Ours is a three-link planar arm with the same interface:
   (static boxes) and answers the contact queries; tests re-check every pose with plain geometry.
 
 The joints follow kinematically, not by pymunk motors driving dynamic bodies, by measurement
-(``python -m pclast_lite.bench arm``, ``results/bench/arm.json``): motors that track the same
+(``python -m pclast_lite bench arm``, ``results/bench/arm.json``): motors that track the same
 poses cost several times as much per step and, with few physics sub-steps, miss them by a
 visible fraction of the success radius; the kinematic step lands on its target (to 1e-6)
 unless a joint limit holds it short, or on the last valid pose of the move.

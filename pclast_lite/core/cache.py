@@ -1,0 +1,136 @@
+"""The cache: where datasets and checkpoints live, and checkpoint files (tensors and one JSON
+record, checksummed, validated, and built once).
+
+Everything cached lives under :func:`cache_dir`, one folder per kind (``datasets``, ``models``,
+``refined``, ...), named after what made it (:func:`checkpoint_path`).
+
+A checkpoint is one ``.pt`` file holding only tensors and a JSON string, read with
+``torch.load(weights_only=True)`` (no pickled code). The record has a schema version, the
+SHA-256 of the weights and a SHA-256 of the whole record, so that edited weights, an edited loss
+log or an edited configuration are all refused. :func:`load_or_build` caches anything expensive
+under such a file and lets concurrent processes build it once.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import json
+import os
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, TypeVar
+
+import torch
+
+from pclast_lite.core.device import DEVICE
+from pclast_lite.core.io import atomic_write, json_sha256
+
+T = TypeVar("T")
+
+State = dict[str, torch.Tensor]
+
+
+def cache_dir() -> Path:
+    """Where everything is cached: ``PCLAST_CACHE_DIR`` or ``~/.cache/pclast_lite``."""
+    return Path(os.environ.get("PCLAST_CACHE_DIR", Path.home() / ".cache" / "pclast_lite"))
+
+
+def checkpoint_path(kind: str, name: str, key: Any, root: Path | None = None) -> Path:
+    """The checkpoint of ``kind`` named ``name`` and keyed by the JSON value ``key`` (its
+    configuration): ``<cache>/<kind>/<name>-<first 16 hex digits of key's SHA-256>.pt``."""
+    return (root or cache_dir()) / kind / f"{name}-{json_sha256(key)[:16]}.pt"
+
+
+def weights_sha256(state: State) -> str:
+    """SHA-256 over the names, dtypes, shapes and bytes of a state dict's tensors."""
+    digest = hashlib.sha256()
+    for name in sorted(state):
+        tensor = state[name].detach().cpu().contiguous()
+        digest.update(f"{name}{tensor.dtype}{tuple(tensor.shape)}".encode())
+        digest.update(tensor.numpy().tobytes())
+    return digest.hexdigest()
+
+
+def write_checkpoint(path: str | Path, record: dict[str, Any], state: State) -> Path:
+    """Write ``state`` with ``record`` (plus both checksums) to ``path`` atomically."""
+    state = {k: v.detach().cpu() for k, v in state.items()}
+    record = {**record, "weights_sha256": weights_sha256(state)}
+    record["record_sha256"] = json_sha256(record)
+    payload = {"meta": json.dumps(record), "state_dict": state}
+    return atomic_write(path, lambda handle: torch.save(payload, handle))
+
+
+def read_checkpoint(
+    path: str | Path, schema_version: int, required: tuple[str, ...], expect: dict[str, Any]
+) -> tuple[dict[str, Any], State]:
+    """Read a checkpoint and check its schema, keys, checksums and the ``expect`` entries.
+
+    Any problem is a ``ValueError`` that names the file and says what is wrong.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    try:
+        payload = torch.load(path, map_location=DEVICE, weights_only=True)
+    except Exception as error:  # torch raises many kinds for a damaged file
+        raise ValueError(f"{path} is not a readable pclast_lite checkpoint: {error}") from error
+    if not isinstance(payload, dict) or not {"meta", "state_dict"} <= set(payload):
+        raise ValueError(f"{path} is not a pclast_lite checkpoint: it lacks 'meta' or 'state_dict'")
+    try:
+        record = json.loads(payload["meta"])
+    except (TypeError, json.JSONDecodeError) as error:
+        raise ValueError(f"{path}: the checkpoint's meta record is not JSON ({error})") from error
+    state = payload["state_dict"]
+    if not isinstance(record, dict):
+        raise ValueError(f"{path}: the meta record must be a JSON object")
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise ValueError(f"{path}: the state dict must map names to tensors")
+    if record.get("schema_version") != schema_version:
+        raise ValueError(
+            f"{path} has schema version {record.get('schema_version')!r}; this pclast_lite "
+            f"reads {schema_version}. Delete it to build it again."
+        )
+    missing = [key for key in (*required, "weights_sha256") if key not in record]
+    if missing:
+        raise ValueError(f"{path}: the checkpoint's meta record lacks {missing}")
+    body = {k: v for k, v in record.items() if k != "record_sha256"}
+    if record.get("record_sha256") != json_sha256(body):
+        raise ValueError(f"{path}: record checksum mismatch; its log or settings were edited")
+    if weights_sha256(state) != record["weights_sha256"]:
+        raise ValueError(f"{path}: checksum mismatch; the weights are corrupt or were edited")
+    for key, value in expect.items():
+        if record.get(key) != value:
+            raise ValueError(
+                f"{path} was built with {key}={record.get(key)!r}, not the requested {value!r}; "
+                "move or delete the file to build it again"
+            )
+    return record, state
+
+
+@contextmanager
+def exclusive(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``path.lock`` (an advisory ``flock``) for the block."""
+    lock = path.with_name(path.name + ".lock")
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def load_or_build(path: Path, load: Callable[[], T], build: Callable[[], T]) -> T:
+    """``load()`` the file at ``path`` if it exists, else ``build()`` it (which must save it).
+
+    Two processes that ask for the same missing file (two test workers, two sweep workers on a
+    shared cache) build it once: the second waits for the first's lock and then loads.
+    """
+    if path.exists():
+        return load()
+    with exclusive(path):
+        if path.exists():  # another process built it while this one waited
+            return load()
+        return build()

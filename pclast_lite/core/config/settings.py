@@ -1,0 +1,199 @@
+"""Profiles and the one :class:`Settings` object that holds every stage's configuration.
+
+``PCLAST_PROFILE`` chooses the profile: ``full`` (the paper's protocol; the default) or ``quick``
+(small sizes for tests). Each stage has one frozen dataclass whose defaults are the paper's
+settings, so the full profile is ``Settings()``; another profile is built from it by typed
+``dataclasses.replace`` calls that change sizes only (:func:`_quick`). :meth:`Settings.for_profile`
+builds every stage's configuration once, and that object is passed down to whatever runs a stage.
+This module is the one reader of ``PCLAST_PROFILE`` (:func:`current_profile`).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+from pclast_lite.core.config.baselines import CQLConfig, PPOConfig, RIGConfig
+from pclast_lite.core.config.planning import (
+    AbstractionConfig,
+    EvalConfig,
+    ForwardStudyConfig,
+    PlannerConfig,
+)
+from pclast_lite.core.config.representation import (
+    DataConfig,
+    MapFitConfig,
+    ModelConfig,
+    ProbeConfig,
+    RefineConfig,
+    TrainConfig,
+)
+from pclast_lite.core.config.studies import (
+    AblationConfig,
+    ArmConfig,
+    ExoConfig,
+)
+
+DEFAULT_PROFILE = "full"
+"""The profile when ``PCLAST_PROFILE`` is unset: the paper's protocol. Its figures and results
+are the committed ones; any other profile writes beneath a folder named after itself."""
+
+
+def current_profile() -> str:
+    """The profile named by ``PCLAST_PROFILE`` (:data:`DEFAULT_PROFILE` when unset or empty)."""
+    value = os.environ.get("PCLAST_PROFILE", "").strip().lower() or DEFAULT_PROFILE
+    if value not in PROFILES:
+        raise ValueError(f"PCLAST_PROFILE must be one of {PROFILES}; got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Every stage's configuration for one profile; build it with :meth:`for_profile`.
+
+    A function that runs a stage takes that stage's configuration; one that runs several (a
+    sweep run, a notebook's grid of planners) takes this object, so the profile is expanded
+    into configurations once, here, and travels as configurations, never as a name.
+    """
+
+    profile: str = DEFAULT_PROFILE
+    """The profile these settings were built for (recorded with every result)."""
+
+    data: DataConfig = field(default_factory=DataConfig)
+    """The offline walk of the representation notebooks (01-03)."""
+
+    model: ModelConfig = field(default_factory=ModelConfig)
+    """The networks of φ, f_AC, ψ, δ and the probe (the same in every profile)."""
+
+    train: TrainConfig = field(default_factory=TrainConfig)
+    """Joint training of the representation notebooks' models."""
+
+    probe: ProbeConfig = field(default_factory=ProbeConfig)
+    """The probe fitted on frozen φ."""
+
+    planning_data: DataConfig = field(default_factory=DataConfig)
+    """The walk of the planners' and baselines' models and of their abstractions."""
+
+    planning_train: TrainConfig = field(default_factory=TrainConfig)
+    """Training of the planners' and baselines' models; its seed is set per training seed."""
+
+    refine: RefineConfig = field(default_factory=RefineConfig)
+    """δ and the one-step inverse model refitted on the planning models' frozen φ."""
+
+    map_fit: MapFitConfig = field(default_factory=MapFitConfig)
+    """Maps ψ refitted on the planning models' frozen φ (the ablations)."""
+
+    ablation: AblationConfig = field(default_factory=AblationConfig)
+    """The ablation sweep's grid and measurements (:mod:`pclast_lite.experiments.ablations`)."""
+
+    forward_study: ForwardStudyConfig = field(default_factory=ForwardStudyConfig)
+    """Notebook 04's study of refitted forward models."""
+
+    abstraction: AbstractionConfig = field(default_factory=AbstractionConfig)
+    """The abstraction levels of the n-level planner."""
+
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    """The low-level planner."""
+
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    """The harness: evaluation pairs, step budget, mazes and training seeds."""
+
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    """The PPO rows of Table 1."""
+
+    cql: CQLConfig = field(default_factory=CQLConfig)
+    """The CQL rows of Table 1."""
+
+    rig: RIGConfig = field(default_factory=RIGConfig)
+    """The RIG rows of Table 1."""
+
+    exo: ExoConfig = field(default_factory=ExoConfig)
+    """Notebook 07's exogenous-noise experiment."""
+
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    """Notebook 08's planar arm."""
+
+    @classmethod
+    def for_profile(cls, profile: str | None = None) -> Settings:
+        """The settings of ``profile`` (default: the ``PCLAST_PROFILE`` environment variable)."""
+        profile = current_profile() if profile is None else profile
+        if profile not in PROFILES:
+            raise ValueError(f"profile must be one of {PROFILES}; got {profile!r}")
+        return replace(_BUILDERS[profile](), profile=profile)
+
+    @property
+    def output_subfolder(self) -> str:
+        """Where under ``figures/`` and ``results/`` this profile writes (the default: nowhere)."""
+        return "" if self.profile == DEFAULT_PROFILE else self.profile
+
+    def planning_train_for(self, seed: int) -> TrainConfig:
+        """:attr:`planning_train` with the training seed ``seed``."""
+        return replace(self.planning_train, seed=seed)
+
+
+def _paper() -> Settings:
+    """The paper's protocol: every stage's defaults."""
+    return Settings()
+
+
+def _quick() -> Settings:
+    """Small sizes for tests; every other setting is the paper's.
+
+    The planners' model (``planning_data``, ``planning_train``) stays the paper's: a 1000-step
+    model cannot plan (README, "Deviations"), so this profile trims mazes, seeds and pairs.
+    """
+    paper = Settings()
+    return replace(
+        paper,
+        data=DataConfig(num_transitions=100_000),
+        train=TrainConfig(steps=1000),
+        probe=ProbeConfig(steps=2000),
+        eval=EvalConfig(pairs=50, training_seeds=(0,), mazes=("hallway",)),
+        ppo=PPOConfig(image_steps=4096, representation_steps=4096, curve_points=2),
+        cql=CQLConfig(gradient_steps=200, curve_points=2),
+        rig=RIGConfig(env_steps=1500, learning_starts=500, vae_steps=200, curve_points=2),
+        refine=RefineConfig(forward_steps=3000, inverse_steps=3000),
+        map_fit=MapFitConfig(steps=200),
+        ablation=AblationConfig(
+            mazes=("hallway",),
+            seeds=(0,),
+            # table2's "psi" would repeat kmax 10's run: the same model scored by the same planner.
+            studies=("clusters", "maps", "kmax"),
+            cluster_counts=(8, 32),
+            map_variants=("joint", "quasimetric"),
+            k_max_values=(10,),
+            random_pairs=500,
+            local_pairs=500,
+            wall_pairs=300,
+            fragmentation_states=20_000,
+        ),
+        forward_study=ForwardStudyConfig(lengths=(500, 1000, 3000), design_steps=500),
+        exo=ExoConfig(
+            walk_transitions=30_000,
+            quality_transitions=5000,
+            representation_steps=200,
+            cql_steps=20,
+            probe_steps=500,
+            pairs=10,
+        ),
+        arm=ArmConfig(
+            walk_transitions=30_000,
+            train_steps=400,
+            batch_size=128,
+            compare_steps=30,
+            probe_steps=500,
+            probe_states=5000,
+            cluster_states=5000,
+            pairs=5,
+            planner_rows=("2-level + PCLaSt",),
+            baseline_seeds=(),
+        ),
+    )
+
+
+_BUILDERS: dict[str, Callable[[], Settings]] = {DEFAULT_PROFILE: _paper, "quick": _quick}
+"""The profiles, each built by typed ``dataclasses.replace`` calls on the paper's settings."""
+
+PROFILES = tuple(_BUILDERS)
+"""The accepted values of ``PCLAST_PROFILE``."""

@@ -1,0 +1,91 @@
+"""The torch device, the thread count of heavy work, and worker processes.
+
+Everything runs on the CPU unless ``PCLAST_DEVICE`` names another torch device.
+
+Threads: the library's heavy calls (training, probes, evaluation, baselines) run with
+:func:`thread_count` torch threads, one unless ``PCLAST_THREADS`` says otherwise, and put the
+caller's count back when they return, so importing pclast_lite changes nothing global. One is
+the default because it is fast whatever else the machine is doing: torch's threads spin while
+they wait, and beside one other busy process a second thread makes a training step several times
+slower instead of faster (``python -m pclast_lite bench threads`` measures this; the README
+gives the figures). :func:`run_parallel` spreads independent tasks over joblib workers, one
+thread each, so that workers never compete for the same cores.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import warnings
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any, TypeVar
+
+import torch
+from joblib import Parallel, delayed
+
+R = TypeVar("R")
+F = TypeVar("F", bound=Callable[..., Any])
+
+DEVICE = torch.device(os.environ.get("PCLAST_DEVICE", "cpu"))
+"""The device every model and tensor of pclast_lite lives on."""
+
+
+def thread_count() -> int:
+    """Torch threads for heavy work: ``PCLAST_THREADS`` (a positive int) or 1."""
+    value = os.environ.get("PCLAST_THREADS", "").strip() or "1"
+    if not value.isdigit() or int(value) < 1:
+        raise ValueError(f"PCLAST_THREADS must be a positive integer; got {value!r}")
+    return int(value)
+
+
+@contextmanager
+def torch_threads(count: int | None = None) -> Iterator[None]:
+    """Run the block with ``count`` torch threads (default :func:`thread_count`), then restore."""
+    count = thread_count() if count is None else count
+    before = torch.get_num_threads()
+    if count != before:
+        torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        if torch.get_num_threads() != before:
+            torch.set_num_threads(before)
+
+
+def one_thread() -> Any:
+    """Run the block with one torch thread, then restore the previous count."""
+    return torch_threads(1)
+
+
+def with_threads(function: F) -> F:
+    """Decorator: run ``function`` inside :func:`torch_threads` (a heavy public entry point)."""
+
+    @functools.wraps(function)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        with torch_threads():
+            return function(*args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _single_threaded(function: Callable[..., R], args: Sequence[Any]) -> R:
+    with one_thread():
+        return function(*args)
+
+
+def run_parallel(
+    function: Callable[..., R], calls: Sequence[Sequence[Any]], n_jobs: int
+) -> list[R]:
+    """``[function(*args) for args in calls]`` in ``n_jobs`` joblib workers, one thread each.
+
+    ``n_jobs == 1`` runs in this process (with its thread count). The backend is the caller's
+    ``joblib.parallel_config`` (processes by default; Ray works unchanged).
+    """
+    if n_jobs == 1:
+        return [function(*args) for args in calls]
+    with warnings.catch_warnings():
+        # loky retires idle workers and warns when tasks are still queued; our tasks take
+        # minutes, so the warning is expected and changes nothing.
+        warnings.filterwarnings("ignore", message="A worker stopped", category=UserWarning)
+        return Parallel(n_jobs=n_jobs)(delayed(_single_threaded)(function, a) for a in calls)

@@ -1,0 +1,156 @@
+"""The measurements of notebook 07: what each representation keeps of the exogenous noise, and
+what it is worth downstream (paper §4.6 and Fig. 7, on a maze).
+
+* :func:`probe_errors`: a probe fitted on frozen features to the agent's position and to the
+  first distractor's, each against chance (the error of predicting the mean position);
+* :func:`cluster_fragmentation`: notebook 03's metric for k-means clusters of the features;
+* :class:`ExoEnvFactory`: the evaluation episodes' noisy environments, seeded in turn;
+* :func:`offline_rl`: goal-conditioned CQL (:mod:`pclast_lite.baselines.cql`, sparse reward,
+  hindsight goals) on one dataset quality with a frozen representation, scored by the harness
+  in the noisy environment;
+* :func:`planner_success`: the n-level planner of notebook 05 (the paper's configuration) on a
+  PCLaSt model trained on the exogenous-noise walk, in the noisy environment.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from pclast_lite.baselines.agent import Scorer
+from pclast_lite.baselines.cql import RelabelledWalk, fit_cql
+from pclast_lite.baselines.features import Standardiser
+from pclast_lite.core.config.baselines import CQLConfig
+from pclast_lite.core.config.planning import PlannerConfig
+from pclast_lite.core.config.representation import ProbeConfig
+from pclast_lite.core.config.settings import Settings
+from pclast_lite.core.config.studies import ExoConfig
+from pclast_lite.data.exo import ExoDataset
+from pclast_lite.envs.exo_maze import ExoMazeEnv
+from pclast_lite.envs.maze import Maze
+from pclast_lite.evaluation.harness import EvaluationSet, evaluate
+from pclast_lite.evaluation.metrics import fit_probe, fragmentation, kmeans, probe_rmse
+from pclast_lite.planning.hierarchy import build_hierarchy
+from pclast_lite.planning.planner import Planner
+from pclast_lite.representation.networks import PclastModel
+from pclast_lite.representation.registry import Representation
+
+PROBE_FIT = 20_000
+"""States of the walk a probe is fitted on (fewer if the walk is shorter)."""
+
+PROBE_TEST = 5000
+"""Held-out states a probe is scored on."""
+
+CLUSTER_STATES = 100_000
+"""States of the walk whose clusters are measured (all, if the walk is shorter): as notebook 03,
+enough that a cluster's cells touch; with sparse samples every cluster looks fragmented."""
+
+
+class ExoEnvFactory:
+    """Builds each evaluation episode's :class:`ExoMazeEnv`, seeded in turn, so that a whole
+    evaluation (its distractors' walks included) repeats exactly."""
+
+    def __init__(self, config: ExoConfig, distractors: int | None = None) -> None:
+        self.config = config
+        self.distractors = config.distractors if distractors is None else distractors
+        self.episodes = 0
+
+    def __call__(self, maze: Maze, budget: int) -> ExoMazeEnv:
+        """The environment of the next episode (the harness's ``make_env``)."""
+        env = ExoMazeEnv(
+            maze,
+            max_episode_steps=budget,
+            grid=self.config.grid,
+            distractors=self.distractors,
+            layout_seed=self.config.layout_seed,
+        )
+        # Seeds the generator the distractors walk by; the harness's reset then draws from it.
+        env.reset(seed=1_000_003 * self.config.seed + self.episodes)
+        self.episodes += 1
+        return env
+
+
+def _split(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    order = np.random.default_rng(seed).permutation(n)
+    test = min(PROBE_TEST, n // 5)
+    return order[test : test + PROBE_FIT], order[:test]
+
+
+@torch.no_grad()
+def _predict(probe: torch.nn.Module, features: np.ndarray) -> np.ndarray:
+    return probe(torch.as_tensor(features, dtype=torch.float32)).numpy()
+
+
+def probe_errors(
+    representation: Representation, dataset: ExoDataset, config: ProbeConfig
+) -> dict[str, float]:
+    """Probe RMSE (px) of the agent's and the first distractor's position, and chance for each.
+
+    Chance is the RMSE of always answering the mean position of the fitting states. The probe
+    is fitted on :data:`PROBE_FIT` states of the walk and scored on :data:`PROBE_TEST` others.
+    """
+    fit, test = _split(len(dataset.states), config.seed)
+    features = representation.features(dataset.observation_index(np.concatenate([fit, test])))
+    f_fit, f_test = features[: len(fit)], features[len(fit) :]
+    targets = {"agent": dataset.states}
+    if dataset.distractors:
+        targets["distractor"] = dataset.exo_states[:, 0]
+    out: dict[str, float] = {}
+    for name, target in targets.items():
+        probe = fit_probe(f_fit, target[fit], config)
+        out[f"{name}_px"] = probe_rmse(_predict(probe, f_test), target[test])
+        mean = np.broadcast_to(target[fit].mean(axis=0), (len(test), 2))
+        out[f"{name}_chance_px"] = probe_rmse(mean, target[test])
+    if dataset.distractors:
+        out["distractor_share_of_chance"] = out["distractor_px"] / out["distractor_chance_px"]
+    return out
+
+
+def cluster_fragmentation(
+    representation: Representation, dataset: ExoDataset, k: int, seed: int
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """Fragmentation (notebook 03) of k-means clusters of the features of walk states, with
+    the positions ``(n, 2)`` and cluster labels ``(n,)`` it was measured on."""
+    pick = np.random.default_rng(seed).permutation(len(dataset.states))[:CLUSTER_STATES]
+    labels, _ = kmeans(representation.features(dataset.observation_index(pick)), k, seed)
+    positions = dataset.states[pick]
+    return float(fragmentation(dataset.maze, positions, labels)["overall"]), positions, labels
+
+
+def offline_rl(
+    representation: Representation,
+    dataset: ExoDataset,
+    config: CQLConfig,
+    pairs: EvaluationSet,
+    make_env: ExoEnvFactory,
+    seed: int,
+) -> dict[str, float]:
+    """CQL on ``dataset`` with frozen ``representation`` features; the harness's summary."""
+    rows = representation.features(dataset.observation_index(np.arange(len(dataset.states))))
+    standardise = Standardiser(rows)
+    walk = RelabelledWalk(dataset, config, index=np.arange(len(dataset.states)))
+    learner, _ = fit_cql(walk, standardise(rows), config, seed)
+    score = Scorer(
+        pairs, lambda images: standardise(representation.image_features(images)), make_env
+    )
+    return score(learner.policy())
+
+
+def planner_success(
+    model: PclastModel,
+    dataset: ExoDataset,
+    settings: Settings,
+    pairs: EvaluationSet,
+    make_env: ExoEnvFactory,
+    levels: int,
+    seed: int,
+) -> dict[str, float]:
+    """The paper's n-level planner on ``model`` (trained on ``dataset``): the harness's summary.
+
+    The abstraction clusters ψ(φ(x)) of every observation of the walk, distractors included.
+    """
+    latents = model.encode_observations(dataset.observation_index(np.arange(len(dataset.states))))
+    hierarchy = build_hierarchy(model.map_latents(latents), settings.abstraction)
+    planner = Planner(model, PlannerConfig.paper(), hierarchy, levels=levels, seed=seed)
+    _, summary = evaluate(planner, pairs, make_env)
+    return summary

@@ -1,0 +1,176 @@
+"""The planning experiments: the planner rows of paper Table 1 over mazes and training seeds.
+
+A row is a low-level cost and a number of levels n (paper §4.4: n = 1 is the low-level planner
+alone). :func:`evaluate_rows` builds one trained model's abstraction and scores every row on the
+harness's pairs; :func:`evaluate_grid` does that for every maze and seed of the settings, in
+worker processes. Each row runs once with a step budget of at least :data:`LONG_BUDGET`, and its
+success is read off the same episodes at three budgets: the harness's ⌈2 · optimal⌉ + 10 (the
+headline numbers), 30 steps and 100 steps. Every failed episode is sorted by
+:func:`~pclast_lite.evaluation.harness.outcome`, plus ``no path`` when the abstract graph (the
+nucleus filter) leaves no path from the start's cluster to the goal's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from pclast_lite.core.config.settings import Settings
+from pclast_lite.core.device import run_parallel
+from pclast_lite.data.maze import TransitionDataset, get_dataset
+from pclast_lite.envs.maze import Maze, get_maze
+from pclast_lite.evaluation.harness import (
+    Episode,
+    EvaluationSet,
+    evaluate,
+    evaluation_set,
+    outcome,
+    summarize,
+    truncate,
+)
+from pclast_lite.planning.hierarchy import Hierarchy, build_hierarchy, mapped_walk
+from pclast_lite.planning.planner import Planner
+from pclast_lite.representation.networks import PclastModel, RefinedNetworks
+from pclast_lite.representation.refine import get_refined
+from pclast_lite.representation.training import planning_model
+
+PLANNER_ROWS: dict[str, tuple[str, int]] = {
+    "low-level + ACRO cost": ("acro", 1),
+    "low-level + PCLaSt": ("pclast", 1),
+    "2-level + PCLaSt": ("pclast", 2),
+    "3-level + PCLaSt": ("pclast", 3),
+    "4-level + PCLaSt": ("pclast", 4),
+    "5-level + PCLaSt": ("pclast", 5),
+}
+"""The planner rows of paper Table 1 and §4.4: name -> (cost, levels n)."""
+
+LONG_BUDGET = 100
+"""Every episode may run this long (or its harness budget, if larger); shorter budgets are
+read off the same episodes."""
+
+FIXED_BUDGET = 30
+"""The official code's fixed episode length, one of the budgets success is reported at."""
+
+OUTCOME_KEYS = ("no path", "near miss", "pinned", "detour")
+"""The failure classes counted in every row's summary (as ``<class>_rate``, % of episodes)."""
+
+RowResults = dict[str, tuple[list[Episode], dict[str, float]]]
+"""Per row name: the episodes (at the harness budget) and the summary."""
+
+
+def planner_networks(
+    maze: Maze, training_seed: int, settings: Settings, dataset: TransitionDataset
+) -> tuple[PclastModel, RefinedNetworks | None]:
+    """The model of ``training_seed`` and, if ``settings.planner`` plans with them, the
+    networks refitted on its φ (trained and cached on first use)."""
+    if settings.planner.networks == "refined":
+        return get_refined(maze, training_seed, settings, dataset)
+    return planning_model(maze, training_seed, settings, dataset), None
+
+
+def failure_classes(
+    episodes: list[Episode],
+    pairs: EvaluationSet,
+    model: PclastModel,
+    hierarchy: Hierarchy | None,
+) -> list[str]:
+    """The outcome of each episode, with ``no path`` where the finest abstract graph has no
+    path from the start's cluster to the goal's (only asked of failed episodes)."""
+    classes = []
+    finest = hierarchy.levels[0] if hierarchy is not None else None
+    mapped = model.map_latents(model.encode_positions(np.concatenate([pairs.starts, pairs.goals])))
+    n = len(pairs.starts)
+    for i, episode in enumerate(episodes):
+        label = outcome(episode, pairs.goals[i], pairs.maze)
+        if label != "success" and finest is not None:
+            start, goal = finest.assign(mapped[[i, n + i]])
+            if finest.next_hops[start, goal] < 0:
+                label = "no path"
+        classes.append(label)
+    return classes
+
+
+def summarize_row(
+    episodes: list[Episode],
+    pairs: EvaluationSet,
+    model: PclastModel,
+    hierarchy: Hierarchy | None,
+) -> tuple[list[Episode], dict[str, float]]:
+    """Episodes run with a long budget, scored at the harness budget, 30 and 100 steps.
+
+    The summary is the harness's at its own budget plus ``success_rate_30``,
+    ``success_rate_100`` and the ``<failure class>_rate`` of :data:`OUTCOME_KEYS`.
+    """
+    standard = [truncate(e, int(b)) for e, b in zip(episodes, pairs.budgets, strict=True)]
+    summary = summarize(standard, pairs)
+    for budget in (FIXED_BUDGET, LONG_BUDGET):
+        wins = [truncate(e, budget).success for e in episodes]
+        summary[f"success_rate_{budget}"] = 100.0 * float(np.mean(wins))
+    classes = failure_classes(standard, pairs, model, hierarchy)
+    for key in OUTCOME_KEYS:
+        summary[f"{key.replace(' ', '_')}_rate"] = 100.0 * float(
+            np.mean([c == key for c in classes])
+        )
+    return standard, summary
+
+
+def evaluate_rows(
+    maze: Maze, training_seed: int, rows: list[str], settings: Settings
+) -> RowResults:
+    """Evaluate the planner ``rows`` (names of :data:`PLANNER_ROWS`) with one trained model.
+
+    The model is the planning model of ``training_seed`` (with ``settings.planner``'s networks,
+    trained and cached if missing); the hierarchy (``settings.abstraction``) is built over its
+    walk; every row runs on the same :func:`~pclast_lite.evaluation.harness.evaluation_set` with
+    ``settings.planner`` and is seeded with ``training_seed``.
+    """
+    dataset = get_dataset(maze, settings.planning_data)
+    model, refined = planner_networks(maze, training_seed, settings, dataset)
+    return score_rows(model, refined, dataset, rows, settings, training_seed)
+
+
+def score_rows(
+    model: PclastModel,
+    refined: RefinedNetworks | None,
+    dataset: TransitionDataset,
+    rows: list[str],
+    settings: Settings,
+    seed: int,
+) -> RowResults:
+    """Score the planner ``rows`` of a given ``model`` (and its ``refined`` networks, if
+    ``settings.planner`` plans with them) on the harness's pairs of ``dataset``'s maze: the
+    hierarchy (``settings.abstraction``) is built over ψ of its walk and every row is seeded
+    with ``seed``. :func:`evaluate_rows` with the planning model; the ablations with others."""
+    unknown = [row for row in rows if row not in PLANNER_ROWS]
+    if unknown:
+        raise ValueError(f"unknown planner rows {unknown}; accepted: {list(PLANNER_ROWS)}")
+    maze = dataset.maze
+    hierarchy = build_hierarchy(mapped_walk(model, dataset), settings.abstraction)
+    pairs = evaluation_set(maze, settings.eval)
+    long = dataclasses.replace(pairs, budgets=np.maximum(pairs.budgets, LONG_BUDGET))
+    results = {}
+    for row in rows:
+        cost, levels = PLANNER_ROWS[row]
+        planner = Planner(
+            model, settings.planner, hierarchy, levels, cost, seed=seed, refined=refined
+        )
+        episodes, timing = evaluate(planner, long)
+        standard, summary = summarize_row(episodes, pairs, model, hierarchy if levels > 1 else None)
+        summary["seconds"] = timing["seconds"]
+        results[row] = (standard, summary)
+    return results
+
+
+def evaluate_grid(
+    rows: list[str], settings: Settings, n_jobs: int = 1
+) -> dict[tuple[str, int], RowResults]:
+    """:func:`evaluate_rows` for every maze and training seed of ``settings.eval``.
+
+    Keys are ``(maze name, seed)``. ``n_jobs > 1`` runs the tasks in that many joblib worker
+    processes, each single-threaded; the results do not depend on ``n_jobs``.
+    """
+    tasks = [(name, seed) for name in settings.eval.mazes for seed in settings.eval.training_seeds]
+    args = [(get_maze(name), seed, rows, settings) for name, seed in tasks]
+    outputs = run_parallel(evaluate_rows, args, n_jobs)
+    return dict(zip(tasks, outputs, strict=True))
