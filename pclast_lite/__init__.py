@@ -10,123 +10,62 @@ commands such as ``python -m pclast_lite.reproduce --help`` never wait for torch
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from pclast_lite.envs import (
-    ENV_IDS,
-    HALLWAY,
-    MAX_ACTION,
-    PRESETS,
-    ROOMS,
-    SPIRAL,
-    SUCCESS_DISTANCE,
-    Maze,
-    PointMazeEnv,
-    get_maze,
-    position_to_index,
-    position_to_pixel,
-    render_observations,
-)
+import pclast_lite.envs  # registers the environments with Gymnasium
 
-_LAZY: dict[str, str] = {
-    "AbstractionConfig": "pclast_lite.core.config.planning",
-    "CQLConfig": "pclast_lite.core.config.baselines",
-    "DEFAULT_PROFILE": "pclast_lite.core.config.settings",
-    "DataConfig": "pclast_lite.core.config.representation",
-    "EvalConfig": "pclast_lite.core.config.planning",
-    "ModelConfig": "pclast_lite.core.config.representation",
-    "PPOConfig": "pclast_lite.core.config.baselines",
-    "PROFILES": "pclast_lite.core.config.settings",
-    "PlannerConfig": "pclast_lite.core.config.planning",
-    "ProbeConfig": "pclast_lite.core.config.representation",
-    "RIGConfig": "pclast_lite.core.config.baselines",
-    "RefineConfig": "pclast_lite.core.config.representation",
-    "Settings": "pclast_lite.core.config.settings",
-    "TrainConfig": "pclast_lite.core.config.representation",
-    "current_profile": "pclast_lite.core.config.settings",
-    "TransitionDataset": "pclast_lite.data.maze",
-    "collect": "pclast_lite.data.maze",
-    "get_dataset": "pclast_lite.data.maze",
-    "load": "pclast_lite.data.maze",
-    "save": "pclast_lite.data.maze",
-    "GeodesicOracle": "pclast_lite.envs.geometry",
-    "Agent": "pclast_lite.evaluation.harness",
-    "Episode": "pclast_lite.evaluation.harness",
-    "EvaluationSet": "pclast_lite.evaluation.harness",
-    "evaluate": "pclast_lite.evaluation.harness",
-    "evaluation_set": "pclast_lite.evaluation.harness",
-    "build_hierarchy": "pclast_lite.planning.hierarchy",
-    "mapped_walk": "pclast_lite.planning.hierarchy",
-    "kmeans": "pclast_lite.evaluation.metrics",
-    "PclastModel": "pclast_lite.representation.networks",
-    "Planner": "pclast_lite.planning.planner",
-    "seed_everything": "pclast_lite.core.seeding",
-    "TrainResult": "pclast_lite.representation.training",
-    "get_model": "pclast_lite.representation.training",
-    "planning_model": "pclast_lite.representation.training",
+_ENVS_LIBRARY_ONLY = {
+    "ARM_ENV_IDS",
+    "DEFAULT_MAX_EPISODE_STEPS",
+    "EXO_ENV_IDS",
+    "GRID_SIZE",
+    "pixel_center",
 }
-"""Public names imported on first access, and the module each comes from."""
+"""Public names of :mod:`pclast_lite.envs` that only the library needs, so not re-exported."""
 
-if TYPE_CHECKING:  # for type checkers and editors, which do not run __getattr__
-    from pclast_lite.core.config.baselines import CQLConfig, PPOConfig, RIGConfig
-    from pclast_lite.core.config.planning import AbstractionConfig, EvalConfig, PlannerConfig
-    from pclast_lite.core.config.representation import (
-        DataConfig,
-        ModelConfig,
-        ProbeConfig,
-        RefineConfig,
-        TrainConfig,
-    )
-    from pclast_lite.core.config.settings import (
-        DEFAULT_PROFILE,
-        PROFILES,
-        Settings,
-        current_profile,
-    )
-    from pclast_lite.core.seeding import (
-        seed_everything,
-    )
-    from pclast_lite.data.maze import (
-        TransitionDataset,
-        collect,
-        get_dataset,
-        load,
-        save,
-    )
-    from pclast_lite.envs.geometry import (
-        GeodesicOracle,
-    )
-    from pclast_lite.evaluation.harness import (
-        Agent,
-        Episode,
-        EvaluationSet,
-        evaluate,
-        evaluation_set,
-    )
-    from pclast_lite.evaluation.metrics import (
-        kmeans,
-    )
-    from pclast_lite.planning.hierarchy import (
-        build_hierarchy,
-        mapped_walk,
-    )
-    from pclast_lite.planning.planner import (
-        Planner,
-    )
-    from pclast_lite.representation.networks import (
-        PclastModel,
-    )
-    from pclast_lite.representation.training import (
-        TrainResult,
-        get_model,
-        planning_model,
-    )
+_LAZY: dict[str, tuple[str, ...]] = {
+    "pclast_lite.envs": tuple(n for n in pclast_lite.envs.__all__ if n not in _ENVS_LIBRARY_ONLY),
+    "pclast_lite.core.config.settings": (
+        "DEFAULT_PROFILE",
+        "PROFILES",
+        "Settings",
+        "current_profile",
+    ),
+    "pclast_lite.core.config.representation": (
+        "DataConfig",
+        "ModelConfig",
+        "ProbeConfig",
+        "RefineConfig",
+        "TrainConfig",
+    ),
+    "pclast_lite.core.config.planning": ("AbstractionConfig", "EvalConfig", "PlannerConfig"),
+    "pclast_lite.core.config.baselines": ("CQLConfig", "PPOConfig", "RIGConfig"),
+    "pclast_lite.core.seeding": ("seed_everything",),
+    "pclast_lite.data.maze": ("TransitionDataset", "collect", "get_dataset", "load", "save"),
+    "pclast_lite.envs.geometry": ("GeodesicOracle",),
+    "pclast_lite.representation.networks": ("PclastModel",),
+    "pclast_lite.representation.training": ("TrainResult", "get_model", "planning_model"),
+    "pclast_lite.evaluation.harness": (
+        "Agent",
+        "Episode",
+        "EvaluationSet",
+        "evaluate",
+        "evaluation_set",
+    ),
+    "pclast_lite.evaluation.metrics": ("kmeans",),
+    "pclast_lite.planning.hierarchy": ("build_hierarchy", "mapped_walk"),
+    "pclast_lite.planning.planner": ("Planner",),
+}
+"""The public names imported on first access, by the module each comes from (the one list of
+them: :data:`__all__` and ``dir(pclast_lite)`` are built from it)."""
+
+_ORIGIN = {name: module for module, names in _LAZY.items() for name in names}
 
 
 def __getattr__(name: str) -> Any:
     """Import a public name, or a submodule (``pclast_lite.data.maze``), on first access."""
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
+    if name in _ORIGIN:
+        value = getattr(importlib.import_module(_ORIGIN[name]), name)
         globals()[name] = value
         return value
     try:
@@ -138,58 +77,9 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_ORIGIN))
 
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "DEFAULT_PROFILE",
-    "ENV_IDS",
-    "HALLWAY",
-    "MAX_ACTION",
-    "PRESETS",
-    "PROFILES",
-    "ROOMS",
-    "SPIRAL",
-    "SUCCESS_DISTANCE",
-    "AbstractionConfig",
-    "Agent",
-    "CQLConfig",
-    "DataConfig",
-    "Episode",
-    "EvalConfig",
-    "EvaluationSet",
-    "GeodesicOracle",
-    "Maze",
-    "ModelConfig",
-    "PPOConfig",
-    "PclastModel",
-    "Planner",
-    "PlannerConfig",
-    "PointMazeEnv",
-    "ProbeConfig",
-    "RIGConfig",
-    "RefineConfig",
-    "Settings",
-    "TrainConfig",
-    "TrainResult",
-    "TransitionDataset",
-    "build_hierarchy",
-    "collect",
-    "current_profile",
-    "evaluate",
-    "evaluation_set",
-    "get_dataset",
-    "get_maze",
-    "get_model",
-    "kmeans",
-    "load",
-    "mapped_walk",
-    "planning_model",
-    "position_to_index",
-    "position_to_pixel",
-    "render_observations",
-    "save",
-    "seed_everything",
-]
+__all__ = sorted(_ORIGIN)

@@ -39,7 +39,7 @@ from pclast_lite.core.config.baselines import CQLConfig
 from pclast_lite.core.config.planning import PlannerConfig
 from pclast_lite.core.config.representation import ModelConfig
 from pclast_lite.core.config.settings import Settings
-from pclast_lite.core.device import one_thread, torch_threads
+from pclast_lite.core.device import gradient_step, one_thread, torch_threads
 from pclast_lite.core.io import write_json
 from pclast_lite.core.outputs import output_root, versions
 from pclast_lite.data.arm import collect_arm
@@ -52,9 +52,9 @@ from pclast_lite.envs.arm import (
     PlanarArm,
     end_effector,
     forward_kinematics,
-    render_arm,
 )
 from pclast_lite.envs.arm_reach import ArmReachEnv
+from pclast_lite.envs.arm_render import render_arm
 from pclast_lite.envs.exo_maze import (
     EXO_DISTRACTORS,
     EXO_GRID,
@@ -155,9 +155,7 @@ def _workloads(repeats: int) -> dict[str, Callable[[], None]]:
         for _ in range(repeats):
             batch = sample_batch(len(dataset), model_config, 512, rng)
             loss, _ = training_step(model, dataset, batch)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
+            gradient_step(optimizer, loss)
 
     # The default planner's networks; untrained ones cost the same per step.
     refined = RefinedNetworks(

@@ -11,19 +11,17 @@ from pclast_lite.data.arm import collect_arm, get_arm_dataset, load_arm, save_ar
 from pclast_lite.envs import ARM_ENV_IDS
 from pclast_lite.envs.arm import (
     ACTION_SCALE,
-    EFFECTOR_COLOUR,
     FOLD_CLEAR,
     IMAGE_SIZE,
     JOINT_LIMITS,
-    LINK_COLOURS,
     LINK_RADIUS,
     TABLE_MARGIN,
     PlanarArm,
     end_effector,
     forward_kinematics,
-    render_arm,
 )
 from pclast_lite.envs.arm_reach import ArmReachEnv
+from pclast_lite.envs.arm_render import EFFECTOR_COLOR, LINK_COLORS, render_arm
 
 ARM = PlanarArm()
 BOX = (0.55, 0.45, 0.75, 0.6)
@@ -179,11 +177,11 @@ def test_rendering_matches_the_state():
     pixel = 1.0 / IMAGE_SIZE
     for i in range(len(poses)):
         rgb = images[i].transpose(1, 2, 0)
-        tip = np.all(rgb == EFFECTOR_COLOUR, axis=-1)
+        tip = np.all(rgb == EFFECTOR_COLOR, axis=-1)
         centroid = np.array([xs[tip].mean(), ys[tip].mean()])
         assert np.linalg.norm(centroid - joints[i, 3]) < 1.0 * pixel
-        for link, colour in enumerate(LINK_COLOURS):
-            mask = np.all(rgb == colour, axis=-1)
+        for link, color in enumerate(LINK_COLORS):
+            mask = np.all(rgb == color, axis=-1)
             points = np.stack([xs[mask], ys[mask]], axis=1)
             distance = _point_segment(points, joints[i, link], joints[i, link + 1])
             assert mask.sum() > 10 and distance.max() < LINK_RADIUS + 1.5 * pixel

@@ -10,13 +10,15 @@ from gymnasium.utils.env_checker import check_env
 
 from pclast_lite.baselines.agent import PolicyAgent
 from pclast_lite.baselines.arm import (
-    POOLED_DIM,
-    ArmInputs,
     ArmLatentGoalEnv,
     ArmPairEnv,
-    ArmVAE,
     GoalVectorExtractor,
     LinearPairExtractor,
+)
+from pclast_lite.baselines.arm_inputs import (
+    POOLED_DIM,
+    ArmInputs,
+    ArmVAE,
     pooled_pixels,
     train_arm_vae,
 )
@@ -24,8 +26,9 @@ from pclast_lite.baselines.cql import CQL
 from pclast_lite.baselines.features import PairFeatures
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.data.arm import collect_arm
-from pclast_lite.envs.arm import PlanarArm, render_arm
+from pclast_lite.envs.arm import PlanarArm
 from pclast_lite.envs.arm_reach import ArmReachEnv
+from pclast_lite.envs.arm_render import render_arm
 from pclast_lite.experiments import runner, table1
 from pclast_lite.experiments.ablations import AblationRun
 

@@ -31,7 +31,7 @@ from pclast_lite.envs.exo_maze import (
     tile_layout,
 )
 from pclast_lite.envs.geometry import GeodesicOracle
-from pclast_lite.representation.networks import CompactEncoder
+from pclast_lite.representation.encoders import CompactEncoder
 from pclast_lite.representation.objectives.common import info_nce
 from pclast_lite.representation.objectives.curl import CurlObjective, shift_index
 from pclast_lite.representation.objectives.driml import DrimlObjective

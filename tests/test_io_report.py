@@ -79,6 +79,7 @@ def test_save_results(tmp_output):
     assert record["metrics"] == {"acc": 0.5}
     assert record["seconds"] == 1.235
     assert {"python", "numpy", "torch", "gymnasium"} <= set(record["versions"])
+    assert {"cpu", "cpu_capability", "torch_threads"} <= set(record["versions"])
 
 
 def test_save_results_full_profile_not_in_subfolder(tmp_output):

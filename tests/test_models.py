@@ -7,12 +7,10 @@ import torch
 import pclast_lite as pl
 from pclast_lite.core.config.representation import ModelConfig
 from pclast_lite.envs.observation import position_to_index, render_observations
+from pclast_lite.representation.encoders import POOL_FACTORS, CompactEncoder, MixerEncoder
 from pclast_lite.representation.networks import (
-    POOL_FACTORS,
-    CompactEncoder,
     ForwardModel,
     InverseModel,
-    MixerEncoder,
     PclastMap,
     PclastModel,
     Probe,

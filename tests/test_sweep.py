@@ -92,6 +92,7 @@ def test_record_schema_and_validation(tmp_path, fake_execute):
     assert record["config"]["method"]["gradient_steps"] == 200
     assert record["config"]["dataset_sha256"] == "sha-of-hallway"
     assert "stable-baselines3" in record["versions"]
+    assert record["versions"]["torch_threads"] == "1"  # what the run used, not the caller's
     assert load_record(path, Run) == record
     assert "training_seeds" not in record["config"]["eval"]
     text = json.loads(path.read_text())

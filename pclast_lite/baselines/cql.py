@@ -42,7 +42,7 @@ from torch.nn import functional as F
 from pclast_lite.baselines.agent import LearningCurve, Policy, Scorer, checkpoints
 from pclast_lite.baselines.features import PairFeatures, PixelAdam
 from pclast_lite.core.config.baselines import CQLConfig
-from pclast_lite.core.device import DEVICE, with_threads
+from pclast_lite.core.device import DEVICE, gradient_step, with_threads
 from pclast_lite.core.progress import progress
 from pclast_lite.core.seeding import seed_everything
 from pclast_lite.data.maze import TransitionDataset
@@ -227,22 +227,16 @@ class CQL:
         bellman = F.mse_loss(data_q, y.expand_as(data_q))
         conservative = self._conservative(features, features.detach(), following_features, data_q)
         critic_loss = bellman + config.conservative_weight * conservative
-        self.critic_optimizer.zero_grad()
-        critic_loss.backward()
-        self.critic_optimizer.step()
+        gradient_step(self.critic_optimizer, critic_loss)
 
         detached = features.detach()
         action, logp = self.actor(detached)
         q = self._q(self.critics, detached, action[:, 0]).min(dim=0).values
         actor_loss = (alpha * logp[:, 0] - q).mean()
-        self.actor_optimizer.zero_grad()
-        actor_loss.backward()
-        self.actor_optimizer.step()
+        gradient_step(self.actor_optimizer, actor_loss)
         # Target entropy −2: minus the action dimension, as in SAC.
         alpha_loss = -(self.log_alpha * (logp.detach()[:, 0] - 2.0)).mean()
-        self.alpha_optimizer.zero_grad()
-        alpha_loss.backward()
-        self.alpha_optimizer.step()
+        gradient_step(self.alpha_optimizer, alpha_loss)
 
         with torch.no_grad():
             for online, target in (

@@ -5,7 +5,7 @@ VAE's latent space. Ours is fitted to the offline random walk (the same explorat
 other representations get), on one-hot images:
 
 * encoder ``q(z | x)``: φ's architecture
-  (:class:`~pclast_lite.representation.networks.CompactEncoder`: the image sum-pooled to five grids,
+  (:class:`~pclast_lite.representation.encoders.CompactEncoder`: the image sum-pooled to five grids,
   a linear map each, LeakyReLU, a linear layer) with the mean and log-variance of a diagonal
   Gaussian as output, so that the representations of Table 1 differ in their training objective, not
   in their network;
@@ -33,12 +33,12 @@ from torch.nn import functional as F
 
 from pclast_lite.baselines.features import PIXELS, normalise_table
 from pclast_lite.core.config.baselines import RIGConfig
-from pclast_lite.core.device import DEVICE, with_threads
+from pclast_lite.core.device import DEVICE, gradient_step, with_threads
 from pclast_lite.core.progress import progress
 from pclast_lite.core.seeding import seed_everything
 from pclast_lite.data.maze import TransitionDataset
 from pclast_lite.envs.observation import GRID_SIZE, position_to_index
-from pclast_lite.representation.networks import POOL_FACTORS, CompactEncoder
+from pclast_lite.representation.encoders import POOL_FACTORS, CompactEncoder
 
 
 def sample_and_kl(mean: torch.Tensor, log_var: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -99,9 +99,7 @@ def train_vae(
         sample = index[rng.integers(0, len(index), size=config.vae_batch)]
         batch = torch.as_tensor(sample, device=DEVICE)
         loss, parts = vae.loss(batch, config.vae_beta)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
+        gradient_step(optimizer, loss)
     with torch.no_grad():
         mean, _ = vae.posterior(torch.arange(PIXELS, device=DEVICE))
     return normalise_table(mean.cpu().numpy(), dataset.maze), parts

@@ -89,3 +89,17 @@ def run_parallel(
         # minutes, so the warning is expected and changes nothing.
         warnings.filterwarnings("ignore", message="A worker stopped", category=UserWarning)
         return Parallel(n_jobs=n_jobs)(delayed(_single_threaded)(function, a) for a in calls)
+
+
+def gradient_step(
+    optimizer: torch.optim.Optimizer,
+    loss: torch.Tensor,
+    schedule: torch.optim.lr_scheduler.LRScheduler | None = None,
+) -> None:
+    """One step of ``optimizer`` on ``loss``: clear the gradients, backpropagate, step (and step
+    the learning-rate ``schedule``, if any). Every training loop of the library takes it."""
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    optimizer.step()
+    if schedule is not None:
+        schedule.step()

@@ -50,7 +50,7 @@ def figures_dir(settings: Settings) -> Path:
 
 
 def _check_name(name: str) -> None:
-    if not _NAME.match(name):
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise ValueError(
             f"name must look like 'NN_topic' (two digits, lower-case words); got {name!r}"
         )
@@ -65,8 +65,22 @@ def save_figure(fig: matplotlib.figure.Figure, name: str, settings: Settings) ->
     )
 
 
+def cpu_model() -> str:
+    """The CPU's model name (Linux's ``/proc/cpuinfo``, else what ``platform`` reports)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def versions() -> dict[str, str]:
-    """Python and key package versions, recorded with every result."""
+    """Python and key package versions, and the host facts that can move float results: the
+    CPU model, the instruction set torch's kernels dispatch to and torch's thread count. Every
+    result, record and notebook stamp carries them (the same seed gives the same numbers on the
+    same host and versions; another CPU's kernels may differ in the last bits)."""
     import gymnasium
     import numpy
     import pymunk
@@ -82,6 +96,9 @@ def versions() -> dict[str, str]:
         "pymunk": pymunk.version,
         "scikit-learn": sklearn.__version__,
         "stable-baselines3": stable_baselines3.__version__,
+        "cpu": cpu_model(),
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "torch_threads": str(torch.get_num_threads()),
     }
 
 

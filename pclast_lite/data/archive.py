@@ -6,11 +6,13 @@ from __future__ import annotations
 
 import json
 import zipfile
+import zlib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from pclast_lite.core.io import json_sha256
+from pclast_lite.core.io import atomic_write, json_sha256
 
 SCHEMA_VERSION = 3
 """Version of the dataset file layout; every reader refuses any other."""
@@ -24,7 +26,7 @@ def read_archive(path: str | Path, names: tuple[str, ...]) -> tuple[dict[str, np
         raise FileNotFoundError(f"no dataset file at {path}")
     try:
         archive = np.load(path, allow_pickle=False)
-    except (zipfile.BadZipFile, OSError, EOFError, ValueError) as error:
+    except (zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError) as error:
         raise ValueError(f"{path} is not a readable .npz dataset: {error}") from error
     if not isinstance(archive, np.lib.npyio.NpzFile):
         raise ValueError(f"{path} holds a single .npy array, not a pclast_lite dataset archive")
@@ -38,7 +40,7 @@ def read_archive(path: str | Path, names: tuple[str, ...]) -> tuple[dict[str, np
         try:
             arrays = {name: archive[name] for name in names}
             meta = json.loads(str(archive["meta"]))
-        except (ValueError, zipfile.BadZipFile, OSError) as error:
+        except (ValueError, zipfile.BadZipFile, zlib.error, OSError, EOFError) as error:
             raise ValueError(
                 f"{path}: its arrays or meta record cannot be read ({error})"
             ) from error
@@ -59,3 +61,16 @@ def read_archive(path: str | Path, names: tuple[str, ...]) -> tuple[dict[str, np
             "or the file is corrupt"
         )
     return arrays, meta
+
+
+def write_archive(path: str | Path, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> Path:
+    """Write ``arrays`` and ``meta`` (which must carry the schema version) to ``path`` atomically,
+    with the SHA-256 of ``meta`` added as its ``meta_sha256`` (what :func:`read_archive` checks)."""
+    if meta.get("schema_version") != SCHEMA_VERSION:
+        raise ValueError(f"meta must carry schema_version {SCHEMA_VERSION}; got {meta!r}")
+    record = {**meta, "meta_sha256": json_sha256(meta)}
+
+    def write(handle: Any) -> None:
+        np.savez_compressed(handle, **arrays, meta=np.array(json.dumps(record)))
+
+    return atomic_write(path, write)

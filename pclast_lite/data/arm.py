@@ -9,7 +9,6 @@ checksummed meta record, checksummed arrays), written atomically and validated o
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,9 +19,10 @@ from pclast_lite.core.cache import cache_dir
 from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.representation import DataConfig
 from pclast_lite.core.config.studies import ArmConfig
-from pclast_lite.core.io import arrays_sha256, atomic_write, json_sha256
-from pclast_lite.data.archive import SCHEMA_VERSION, read_archive
-from pclast_lite.envs.arm import IMAGE_SIZE, PlanarArm, end_effector, render_arm
+from pclast_lite.core.io import arrays_sha256, json_sha256
+from pclast_lite.data.archive import SCHEMA_VERSION, read_archive, write_archive
+from pclast_lite.envs.arm import IMAGE_SIZE, PlanarArm, end_effector
+from pclast_lite.envs.arm_render import render_arm
 from pclast_lite.envs.maze import MAX_ACTION
 
 POLICY = "uniform random actions in [-0.2, 0.2]^2, one walk from a uniform valid pose"
@@ -105,14 +105,7 @@ def save_arm(dataset: ArmDataset, path: str | Path) -> Path:
         "policy": POLICY,
         "sha256": dataset.sha256,
     }
-    meta["meta_sha256"] = json_sha256(meta)
-
-    def write(handle: Any) -> None:
-        np.savez_compressed(
-            handle, poses=dataset.poses, actions=dataset.actions, meta=np.array(json.dumps(meta))
-        )
-
-    return atomic_write(path, write)
+    return write_archive(path, {"poses": dataset.poses, "actions": dataset.actions}, meta)
 
 
 def load_arm(path: str | Path) -> ArmDataset:
@@ -141,13 +134,19 @@ def load_arm(path: str | Path) -> ArmDataset:
 
 def get_arm_dataset(arm: PlanarArm, config: DataConfig, root: Path | None = None) -> ArmDataset:
     """Load the cached walk for ``(arm, config)`` or collect and cache it."""
+    expect_type("arm", arm, PlanarArm)
     expect_type("config", config, DataConfig)
     key = json_sha256(arm.to_dict())[:16]
     path = (root or cache_dir()) / "arm" / f"arm-{key}-n{config.num_transitions}-s{config.seed}.npz"
     if path.exists():
         dataset = load_arm(path)
-        if (len(dataset), dataset.seed) != (config.num_transitions, config.seed):
-            raise ValueError(f"{path} holds another walk; delete it to collect the requested one")
+        if (dataset.arm, len(dataset), dataset.seed) != (arm, config.num_transitions, config.seed):
+            raise ValueError(
+                f"{path} holds a walk of {len(dataset)} steps with seed {dataset.seed} of an arm "
+                f"with obstacles {dataset.arm.obstacles}, not the requested "
+                f"{config.num_transitions} with seed {config.seed} and obstacles {arm.obstacles}; "
+                "delete it to collect the requested one"
+            )
         return dataset
     dataset = collect_arm(arm, config.num_transitions, config.seed)
     save_arm(dataset, path)

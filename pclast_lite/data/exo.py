@@ -20,10 +20,8 @@ Files have the layout, validation and checksums of :mod:`pclast_lite.data.maze`,
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
@@ -32,8 +30,8 @@ from pclast_lite.core.cache import cache_dir
 from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.representation import DataConfig
 from pclast_lite.core.config.studies import ExoConfig
-from pclast_lite.core.io import arrays_sha256, atomic_write, json_sha256
-from pclast_lite.data.archive import SCHEMA_VERSION, read_archive
+from pclast_lite.core.io import arrays_sha256, json_sha256
+from pclast_lite.data.archive import SCHEMA_VERSION, read_archive, write_archive
 from pclast_lite.data.maze import TransitionDataset
 from pclast_lite.envs.exo_maze import check_layout, exo_index, render_index, tile_layout
 from pclast_lite.envs.geometry import GeodesicOracle, segment_clearance
@@ -230,18 +228,13 @@ def save_exo(dataset: ExoDataset, path: str | Path) -> Path:
         "quality": dataset.quality,
         "sha256": dataset.sha256,
     }
-    meta["meta_sha256"] = json_sha256(meta)
     arrays = {
         "states": dataset.states,
         "actions": dataset.actions,
         "exo_states": dataset.exo_states,
         "tiles": dataset.tiles,
     }
-
-    def write(handle: Any) -> None:
-        np.savez_compressed(handle, **arrays, meta=np.array(json.dumps(meta)))
-
-    return atomic_write(path, write)
+    return write_archive(path, arrays, meta)
 
 
 def load_exo(path: str | Path) -> ExoDataset:
@@ -287,6 +280,10 @@ def get_exo_dataset(
 ) -> ExoDataset:
     """Load the cached dataset or collect and cache it; the cache key holds every setting."""
     maze = get_maze(maze)
+    expect_type("config", config, ExoConfig)
+    if quality not in QUALITIES:
+        raise ValueError(f"quality must be one of {QUALITIES}; got {quality!r}")
+    DataConfig(num_transitions=num_transitions, seed=seed)  # the same checks as any walk's
     check_layout(config.grid, config.distractors)
     key = json_sha256(
         {
@@ -301,7 +298,16 @@ def get_exo_dataset(
     )[:16]
     path = cache_dir() / "exo" / f"{maze.name}-{quality}-n{num_transitions}-s{seed}-{key}.npz"
     if path.exists():
-        return load_exo(path)
+        dataset = load_exo(path)
+        found = (dataset.maze, dataset.quality, len(dataset), dataset.seed, dataset.grid)
+        if found != (maze, quality, num_transitions, seed, config.grid):
+            raise ValueError(
+                f"{path} holds a {dataset.quality!r} walk of {len(dataset)} steps with seed "
+                f"{dataset.seed} in {dataset.maze.name!r} (grid {dataset.grid}), not the "
+                f"requested {quality!r} walk of {num_transitions} with seed {seed} in "
+                f"{maze.name!r} (grid {config.grid}); delete it to collect the requested one"
+            )
+        return dataset
     dataset = collect_exo(maze, quality, num_transitions, config, seed)
     save_exo(dataset, path)
     return dataset

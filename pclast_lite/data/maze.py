@@ -17,7 +17,6 @@ stepping code, or a file copied over another, is never reused.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,8 +27,8 @@ from pclast_lite.core.cache import cache_dir
 from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.representation import DataConfig
 from pclast_lite.core.config.settings import DEFAULT_PROFILE, Settings
-from pclast_lite.core.io import arrays_sha256, atomic_write, json_sha256
-from pclast_lite.data.archive import SCHEMA_VERSION, read_archive
+from pclast_lite.core.io import arrays_sha256
+from pclast_lite.data.archive import SCHEMA_VERSION, read_archive, write_archive
 from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze
 from pclast_lite.envs.observation import (
     GRID_SIZE,
@@ -134,14 +133,7 @@ def save(dataset: TransitionDataset, path: str | Path) -> Path:
         "policy": POLICY,
         "sha256": dataset.sha256,
     }
-    meta["meta_sha256"] = json_sha256(meta)
-
-    def write(handle: Any) -> None:
-        np.savez_compressed(
-            handle, states=dataset.states, actions=dataset.actions, meta=np.array(json.dumps(meta))
-        )
-
-    return atomic_write(path, write)
+    return write_archive(path, {"states": dataset.states, "actions": dataset.actions}, meta)
 
 
 def load(path: str | Path, maze: Maze | str | None = None) -> TransitionDataset:

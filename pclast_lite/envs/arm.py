@@ -31,9 +31,7 @@ poses cost several times as much per step and, with few physics sub-steps, miss 
 visible fraction of the success radius; the kinematic step lands on its target (to 1e-6)
 unless a joint limit holds it short, or on the last valid pose of the move.
 
-:func:`render_arm` draws batches of poses as ``uint8`` images ``(n, 3, 84, 84)``: grey table,
-dark obstacles, three coloured links, black joints and a yellow end-effector
-(the ``*_COLOUR`` constants).
+:func:`pclast_lite.envs.arm_render.render_arm` draws it.
 """
 
 from __future__ import annotations
@@ -117,6 +115,13 @@ def _check_obstacles(obstacles: Any) -> tuple[tuple[float, float, float, float],
             raise ValueError(
                 f"obstacle {box!r} must satisfy 0 <= x_min < x_max <= 1 and 0 <= y_min < y_max <= 1"
             )
+        # A box at the base touches the first link in every pose: no pose would be valid.
+        gap = math.hypot(max(x0 - BASE[0], 0.0, BASE[0] - x1), max(y0 - BASE[1], 0.0, BASE[1] - y1))
+        if gap <= LINK_RADIUS:
+            raise ValueError(
+                f"obstacle {box!r} covers or touches the arm's base at {BASE}; it must keep more "
+                f"than {LINK_RADIUS} (the links' radius) away from it"
+            )
         boxes.append(values)
     return tuple(boxes)
 
@@ -155,6 +160,64 @@ def _joint_points(q: Any) -> list[tuple[float, float, float]]:
     return points
 
 
+def solve_ik(q: list[float], tx: float, ty: float, iterations: int = IK_ITERATIONS) -> list[float]:
+    """Joint angles that put the end-effector at ``(tx, ty)`` from ``q``: damped least squares
+    (:data:`DAMPING`) with the redundant joint pulled towards :data:`POSTURE` in the Jacobian's
+    null space, each joint clipped to its limits; at most ``iterations`` steps."""
+    l1, l2, l3 = LINK_LENGTHS
+    limits = JOINT_LIMITS
+    damping = DAMPING * DAMPING
+    r1, r2, r3 = POSTURE
+    settled = POSTURE_TOLERANCE * POSTURE_TOLERANCE
+    for _ in range(iterations):
+        h1 = q[0]
+        h2 = h1 + q[1]
+        h3 = h2 + q[2]
+        c1, s1, c2, s2, c3, s3 = (
+            math.cos(h1),
+            math.sin(h1),
+            math.cos(h2),
+            math.sin(h2),
+            math.cos(h3),
+            math.sin(h3),
+        )
+        ex = BASE[0] + l1 * c1 + l2 * c2 + l3 * c3
+        ey = BASE[1] + l1 * s1 + l2 * s2 + l3 * s3
+        dx, dy = tx - ex, ty - ey
+        close = dx * dx + dy * dy < IK_TOLERANCE * IK_TOLERANCE
+        # Columns of the Jacobian d e / d q_j: the links from joint j outwards.
+        jx3, jy3 = -l3 * s3, l3 * c3
+        jx2, jy2 = jx3 - l2 * s2, jy3 + l2 * c2
+        jx1, jy1 = jx2 - l1 * s1, jy2 + l1 * c1
+        a = jx1 * jx1 + jx2 * jx2 + jx3 * jx3 + damping
+        b = jx1 * jy1 + jx2 * jy2 + jx3 * jy3
+        d = jy1 * jy1 + jy2 * jy2 + jy3 * jy3 + damping
+        det = a * d - b * b
+        ux = (d * dx - b * dy) / det
+        uy = (a * dy - b * dx) / det
+        # The null space of the 2 × 3 Jacobian is the cross product of its rows; the step
+        # along it projects the way to the preferred pose onto the self-motion.
+        n1, n2, n3 = jx2 * jy3 - jx3 * jy2, jx3 * jy1 - jx1 * jy3, jx1 * jy2 - jx2 * jy1
+        norm2 = n1 * n1 + n2 * n2 + n3 * n3
+        pull = 0.0
+        if norm2 > 1e-12:
+            pull = (n1 * (r1 - q[0]) + n2 * (r2 - q[1]) + n3 * (r3 - q[2])) / norm2
+            # A bounded pull: the posture is approached over iterations and steps rather
+            # than in one swing of the whole arm, whose first-order null-space step would
+            # move the end-effector, and whose joint-space sweep would leave its path.
+            length = abs(pull) * math.sqrt(norm2)
+            if length > POSTURE_STEP:
+                pull *= POSTURE_STEP / length
+        q = [
+            min(max(q[0] + jx1 * ux + jy1 * uy + pull * n1, limits[0][0]), limits[0][1]),
+            min(max(q[1] + jx2 * ux + jy2 * uy + pull * n2, limits[1][0]), limits[1][1]),
+            min(max(q[2] + jx3 * ux + jy3 * uy + pull * n3, limits[2][0]), limits[2][1]),
+        ]
+        if close and pull * pull * norm2 < settled:
+            break
+    return q
+
+
 @dataclass(frozen=True)
 class PlanarArm:
     """The arm's geometry, kinematics and contact checks; ``obstacles`` are boxes on the table."""
@@ -164,8 +227,6 @@ class PlanarArm:
 
     _space: pymunk.Space = field(init=False, repr=False, compare=False, hash=False)
     _links: tuple[pymunk.Segment, ...] = field(init=False, repr=False, compare=False, hash=False)
-    background: np.ndarray = field(init=False, repr=False, compare=False, hash=False)
-    """The empty table, padded for :func:`render_arm` (flat ``uint8``)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "obstacles", _check_obstacles(self.obstacles))
@@ -187,9 +248,6 @@ class PlanarArm:
             space.add(box)
         object.__setattr__(self, "_space", space)
         object.__setattr__(self, "_links", tuple(links))
-        padded = np.zeros((3, _SIDE, _SIDE), dtype=np.uint8)
-        padded[:, _PAD:-_PAD, _PAD:-_PAD] = table_image(self)
-        object.__setattr__(self, "background", padded.reshape(-1))
 
     @property
     def fingerprint(self) -> str:
@@ -279,14 +337,14 @@ class PlanarArm:
         )
 
     def _resolve(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`_solve` from :data:`POSTURE` for end-effector targets ``(n, 2)``: the poses
+        """:func:`solve_ik` from :data:`POSTURE` for end-effector targets ``(n, 2)``: the poses
         ``(n, 3)`` and whether each reached its target, came to rest and is valid."""
         poses = np.empty((len(targets), 3))
         resolved = np.empty(len(targets), dtype=bool)
         for i, (tx, ty) in enumerate(np.asarray(targets, dtype=np.float64).tolist()):
-            q = self._solve(list(POSTURE), tx, ty, RESOLVE_ITERATIONS)
+            q = solve_ik(list(POSTURE), tx, ty, RESOLVE_ITERATIONS)
             # Settled: one more iteration neither moves the end-effector nor the posture.
-            again = self._solve(q, tx, ty, 1)
+            again = solve_ik(q, tx, ty, 1)
             ex, ey, _ = _joint_points(q)[-1]
             resolved[i] = (
                 math.hypot(ex - tx, ey - ty) < 10 * IK_TOLERANCE
@@ -312,68 +370,12 @@ class PlanarArm:
             )
         return poses[0]
 
-    def _solve(
-        self, q: list[float], tx: float, ty: float, iterations: int = IK_ITERATIONS
-    ) -> list[float]:
-        l1, l2, l3 = LINK_LENGTHS
-        limits = JOINT_LIMITS
-        damping = DAMPING * DAMPING
-        r1, r2, r3 = POSTURE
-        settled = POSTURE_TOLERANCE * POSTURE_TOLERANCE
-        for _ in range(iterations):
-            h1 = q[0]
-            h2 = h1 + q[1]
-            h3 = h2 + q[2]
-            c1, s1, c2, s2, c3, s3 = (
-                math.cos(h1),
-                math.sin(h1),
-                math.cos(h2),
-                math.sin(h2),
-                math.cos(h3),
-                math.sin(h3),
-            )
-            ex = BASE[0] + l1 * c1 + l2 * c2 + l3 * c3
-            ey = BASE[1] + l1 * s1 + l2 * s2 + l3 * s3
-            dx, dy = tx - ex, ty - ey
-            close = dx * dx + dy * dy < IK_TOLERANCE * IK_TOLERANCE
-            # Columns of the Jacobian d e / d q_j: the links from joint j outwards.
-            jx3, jy3 = -l3 * s3, l3 * c3
-            jx2, jy2 = jx3 - l2 * s2, jy3 + l2 * c2
-            jx1, jy1 = jx2 - l1 * s1, jy2 + l1 * c1
-            a = jx1 * jx1 + jx2 * jx2 + jx3 * jx3 + damping
-            b = jx1 * jy1 + jx2 * jy2 + jx3 * jy3
-            d = jy1 * jy1 + jy2 * jy2 + jy3 * jy3 + damping
-            det = a * d - b * b
-            ux = (d * dx - b * dy) / det
-            uy = (a * dy - b * dx) / det
-            # The null space of the 2 × 3 Jacobian is the cross product of its rows; the step
-            # along it projects the way to the preferred pose onto the self-motion.
-            n1, n2, n3 = jx2 * jy3 - jx3 * jy2, jx3 * jy1 - jx1 * jy3, jx1 * jy2 - jx2 * jy1
-            norm2 = n1 * n1 + n2 * n2 + n3 * n3
-            pull = 0.0
-            if norm2 > 1e-12:
-                pull = (n1 * (r1 - q[0]) + n2 * (r2 - q[1]) + n3 * (r3 - q[2])) / norm2
-                # A bounded pull: the posture is approached over iterations and steps rather
-                # than in one swing of the whole arm, whose first-order null-space step would
-                # move the end-effector, and whose joint-space sweep would leave its path.
-                length = abs(pull) * math.sqrt(norm2)
-                if length > POSTURE_STEP:
-                    pull *= POSTURE_STEP / length
-            q = [
-                min(max(q[0] + jx1 * ux + jy1 * uy + pull * n1, limits[0][0]), limits[0][1]),
-                min(max(q[1] + jx2 * ux + jy2 * uy + pull * n2, limits[1][0]), limits[1][1]),
-                min(max(q[2] + jx3 * ux + jy3 * uy + pull * n3, limits[2][0]), limits[2][1]),
-            ]
-            if close and pull * pull * norm2 < settled:
-                break
-        return q
-
     def _step(self, q: list[float], ax: float, ay: float) -> list[float]:
         ex, ey, _ = _joint_points(q)[-1]
         low, high = TABLE_MARGIN, 1.0 - TABLE_MARGIN
         tx = min(max(ex + ACTION_SCALE * ax, low), high)
         ty = min(max(ey + ACTION_SCALE * ay, low), high)
-        target = self._solve(list(q), tx, ty)
+        target = solve_ik(list(q), tx, ty)
         last = q
         for i in range(1, SWEEP_CHECKS + 1):
             f = i / SWEEP_CHECKS
@@ -416,103 +418,3 @@ class PlanarArm:
             q = step(q, ax, ay)
             poses[i] = q
         return poses
-
-
-TABLE_COLOUR = (205, 205, 200)
-OBSTACLE_COLOUR = (60, 60, 60)
-LINK_COLOURS = ((214, 96, 77), (92, 160, 90), (70, 120, 200))
-"""Red, green and blue links, base outwards."""
-JOINT_COLOUR = (20, 20, 20)
-EFFECTOR_COLOUR = (250, 210, 40)
-
-EFFECTOR_RADIUS = 0.03
-"""Radius of the end-effector's disc in the image (the success radius)."""
-
-_PAD = 3
-_SIDE = IMAGE_SIZE + 2 * _PAD
-_PLANE = _SIDE * _SIDE
-_CHANNEL_OFFSETS = np.arange(3)[:, None] * _PLANE
-
-
-def _disc(radius_px: float) -> np.ndarray:
-    """Offsets, in the padded canvas's flat layout, of the pixels of a disc."""
-    r = math.ceil(radius_px)
-    dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
-    keep = dx * dx + dy * dy <= radius_px * radius_px
-    if r > _PAD:
-        raise ValueError(f"a disc of radius {radius_px:.1f} px does not fit the {_PAD}-px padding")
-    return (dy[keep] * _SIDE + dx[keep]).astype(np.int64)
-
-
-_LINK_DISC = _disc(LINK_RADIUS * IMAGE_SIZE)
-_JOINT_DISC = _disc(0.6 * LINK_RADIUS * IMAGE_SIZE)
-_EFFECTOR_DISC = _disc(EFFECTOR_RADIUS * IMAGE_SIZE)
-_LINK_SAMPLES = tuple(
-    np.linspace(0.0, 1.0, max(2, math.ceil(length * IMAGE_SIZE))) for length in LINK_LENGTHS
-)
-
-
-_LINK_BOUNDS = np.cumsum([0, *(len(f) for f in _LINK_SAMPLES)])
-
-
-def _sample_weights() -> np.ndarray:
-    # Every point drawn is a fixed mix of the four joints: the links' samples, then the three
-    # joints and the tip; one matrix product places them all.
-    weights = np.zeros((_LINK_BOUNDS[-1] + 4, 4))
-    for link, fractions in enumerate(_LINK_SAMPLES):
-        rows = slice(_LINK_BOUNDS[link], _LINK_BOUNDS[link + 1])
-        weights[rows, link] = 1.0 - fractions
-        weights[rows, link + 1] = fractions
-    weights[_LINK_BOUNDS[-1] :] = np.eye(4)
-    return weights
-
-
-_SAMPLE_WEIGHTS = _sample_weights()
-_TO_PIXELS = np.array([IMAGE_SIZE, -IMAGE_SIZE])
-"""(x, y) in table units to (column, row) in pixels, with :data:`_PIXEL_ORIGIN`: row 0 is the
-far edge."""
-_PIXEL_ORIGIN = np.array([0.0, IMAGE_SIZE])
-
-
-def _paint(canvas: np.ndarray, centres: np.ndarray, disc: np.ndarray, colour: tuple) -> None:
-    # One assignment for the three channels: the same pixels, one plane apart.
-    index = (centres[:, :, None] + disc).reshape(1, -1) + _CHANNEL_OFFSETS
-    canvas[index] = np.asarray(colour, dtype=np.uint8)[:, None]
-
-
-def table_image(arm: PlanarArm) -> np.ndarray:
-    """The empty table with its obstacles, ``(3, 84, 84)`` ``uint8``."""
-    image = np.empty((IMAGE_SIZE, IMAGE_SIZE, 3), dtype=np.uint8)
-    image[:] = TABLE_COLOUR
-    centres = (np.arange(IMAGE_SIZE) + 0.5) / IMAGE_SIZE
-    for x0, y0, x1, y1 in arm.obstacles:
-        cols = (centres >= x0) & (centres <= x1)
-        rows = ((1.0 - centres) >= y0) & ((1.0 - centres) <= y1)
-        image[np.ix_(rows, cols)] = OBSTACLE_COLOUR
-    return np.ascontiguousarray(image.transpose(2, 0, 1))
-
-
-def render_arm(arm: PlanarArm, poses: np.ndarray) -> np.ndarray:
-    """Top-down RGB images ``(n, 3, 84, 84)`` (``uint8``) of poses ``(n, 3)``; row 0: far edge."""
-    poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
-    return _render_joints(arm, forward_kinematics(poses))
-
-
-def _render_joints(arm: PlanarArm, joints: np.ndarray) -> np.ndarray:
-    """:func:`render_arm` from the joint positions ``(n, 4, 2)`` (``env.step`` has them)."""
-    n = len(joints)
-    pixels = (np.matmul(_SAMPLE_WEIGHTS, joints) * _TO_PIXELS + _PIXEL_ORIGIN).astype(np.int64)
-    centres = pixels[..., 1] * _SIDE + pixels[..., 0]
-    centres += (np.arange(n) * (3 * _PLANE) + (_PAD * _SIDE + _PAD))[:, None]
-    # A padded canvas lets every disc stamp its offsets without clipping at the border; the
-    # joints never leave the table (PlanarArm keeps them in the unit square).
-    canvas = np.empty((n, 3 * _PLANE), dtype=np.uint8)
-    canvas[:] = arm.background
-    flat = canvas.reshape(-1)
-    for link, colour in enumerate(LINK_COLOURS):
-        part = centres[:, _LINK_BOUNDS[link] : _LINK_BOUNDS[link + 1]]
-        _paint(flat, part, _LINK_DISC, colour)
-    _paint(flat, centres[:, -4:-1], _JOINT_DISC, JOINT_COLOUR)
-    _paint(flat, centres[:, -1:], _EFFECTOR_DISC, EFFECTOR_COLOUR)
-    canvas = canvas.reshape(n, 3, _SIDE, _SIDE)
-    return np.ascontiguousarray(canvas[:, :, _PAD:-_PAD, _PAD:-_PAD])

@@ -61,6 +61,8 @@ def check_layout(grid: Any, distractors: Any) -> tuple[int, int]:
 def tile_layout(grid: int, distractors: int, layout_seed: int) -> np.ndarray:
     """The distractors' tiles ``(distractors,)``: distinct, never the agent's, drawn by seed."""
     grid, distractors = check_layout(grid, distractors)
+    if isinstance(layout_seed, bool) or not isinstance(layout_seed, int) or layout_seed < 0:
+        raise ValueError(f"layout_seed must be a non-negative int; got {layout_seed!r}")
     rng = np.random.default_rng([layout_seed, grid, distractors])
     others = np.arange(grid * grid)[np.arange(grid * grid) != AGENT_TILE]
     return np.sort(rng.choice(others, size=distractors, replace=False)).astype(np.int64)
@@ -153,6 +155,7 @@ class ExoMazeEnv(PointMazeEnv):
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """Move the agent by ``action`` and every distractor by its own random action."""
+        self._check_action(action)  # a refused action moves no distractor
         moves = self.np_random.uniform(-MAX_ACTION, MAX_ACTION, size=(self.distractors, 2))
         for i, (dx, dy) in enumerate(moves.tolist()):
             self._exo[i] = self.maze._step(*self._exo[i], dx, dy)

@@ -27,6 +27,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 from pclast_lite.envs.maze import MAX_ACTION, as_real_array
 
@@ -119,6 +120,7 @@ class GoalReachEnv(gym.Env):
         self._goal = np.full(2, 0.5)
         self._steps = 0
         self._dense_level = 0
+        self._needs_reset = True
 
     # --- what a subclass defines ------------------------------------------------------------
 
@@ -174,17 +176,20 @@ class GoalReachEnv(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Start an episode; ``options`` may fix ``start`` and/or ``goal`` as states."""
-        super().reset(seed=seed)
+        # Every option is checked before anything changes: a refused reset leaves the episode,
+        # the step count and the generator as they were.
+        if options is not None and not isinstance(options, dict):
+            raise TypeError(f"options must be a dict with keys start and/or goal; got {options!r}")
         options = dict(options or {})
         unknown = set(options) - {"start", "goal"}
         if unknown:
             raise ValueError(f"unknown reset options {sorted(unknown)}; accepted: start, goal")
-        if "start" in options:
-            self._place(self._check_state(options["start"], "start"))
-        else:
-            self._place(self._sample_state())
-        if "goal" in options:
-            self._place_goal(self._check_state(options["goal"], "goal"))
+        fixed = {key: self._check_state(value, key) for key, value in options.items()}
+        super().reset(seed=seed)
+        self._needs_reset = False
+        self._place(fixed["start"] if "start" in fixed else self._sample_state())
+        if "goal" in fixed:
+            self._place_goal(fixed["goal"])
         else:
             # A goal inside the success radius would end the episode before it starts.
             self._place_goal(self._sample_state())
@@ -199,7 +204,7 @@ class GoalReachEnv(gym.Env):
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """Apply ``action`` (clipped to ``[-0.2, 0.2]``) and return Gymnasium's 5-tuple."""
-        a = np.clip(as_real_array(action, (2,), "action (dx, dy)"), -MAX_ACTION, MAX_ACTION)
+        a = self._check_action(action)
         self._move(a)
         self._steps += 1
         info = {"dense_level_before": self._dense_level}
@@ -210,6 +215,13 @@ class GoalReachEnv(gym.Env):
         truncated = self._steps >= self.max_episode_steps and not terminated
         info.update(distance=distance, is_success=terminated)
         return self._observe(), reward, terminated, truncated, info
+
+    def _check_action(self, action: Any) -> np.ndarray:
+        """``action`` clipped to ``[-0.2, 0.2]²``, after checking that an episode is under way and
+        that the action is a finite real pair (a ValueError otherwise; nothing changes)."""
+        if self._needs_reset:
+            raise ResetNeeded("call reset() before step(): the environment has no episode yet")
+        return np.clip(as_real_array(action, (2,), "action (dx, dy)"), -MAX_ACTION, MAX_ACTION)
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray:
         """Vectorised reward for goals ``(..., 2)``, as stable-baselines3's HER calls it

@@ -58,9 +58,11 @@ def as_real_array(value: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
     ``True`` into 1.0 and drop an imaginary part).
     """
     raw = np.asarray(value)
-    elements = raw.ravel() if raw.dtype == object else ()
+    # A list or tuple is read element by element: NumPy would silently make (True, 0.1) floats.
+    listed = isinstance(value, list | tuple)
+    elements = np.asarray(value, dtype=object).ravel() if listed or raw.dtype == object else ()
     odd_element = any(isinstance(v, (bool, np.bool_, complex, str, bytes)) for v in elements)
-    if raw.dtype.kind not in "iuf" and (raw.dtype != object or odd_element):
+    if odd_element or (raw.dtype.kind not in "iuf" and raw.dtype != object):
         raise ValueError(
             f"{what} must hold real numbers (not booleans, complex numbers or strings); "
             f"got {value!r}"
@@ -138,7 +140,7 @@ class Maze:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "walls", _validate_walls(self.walls))
-        if not isinstance(self.name, str) or not NAME_PATTERN.match(self.name):
+        if not isinstance(self.name, str) or not NAME_PATTERN.fullmatch(self.name):
             raise ValueError(
                 "name must be 1-64 letters, digits, '-' or '_', starting with a letter or digit "
                 f"(it becomes part of cache file names); got {self.name!r}"

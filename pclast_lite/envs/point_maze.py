@@ -24,7 +24,7 @@ from pclast_lite.envs.goal_reach import (
     dense_level,
     goal_reward,
 )
-from pclast_lite.envs.maze import Maze, get_maze
+from pclast_lite.envs.maze import Maze, as_real_array, get_maze
 from pclast_lite.envs.observation import GRID_SIZE, render_observations
 
 RENDER_SIZE = 400
@@ -68,9 +68,7 @@ class PointMazeEnv(GoalReachEnv):
         return self.maze.sample_free(self.np_random, 1)[0]
 
     def _check_state(self, value: Any, what: str) -> np.ndarray:
-        point = np.asarray(value, dtype=np.float64)
-        if point.shape != (2,) or not np.all(np.isfinite(point)):
-            raise ValueError(f"{what} must be a finite (x, y) pair; got {value!r}")
+        point = as_real_array(value, (2,), f"{what} (x, y)")
         if not self.maze.is_free(point)[0]:
             raise ValueError(
                 f"{what} {tuple(point.tolist())} is inside a wall or outside the unit square; "

@@ -27,6 +27,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.planning import EvalConfig
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.config.studies import ArmConfig
@@ -91,6 +92,7 @@ class EvaluationSet:
 def evaluation_set(maze: Maze | str, config: EvalConfig) -> EvaluationSet:
     """The fixed, seeded pairs of ``maze`` for ``config``."""
     maze = get_maze(maze)
+    expect_type("config", config, EvalConfig)
     rng = np.random.default_rng(config.pair_seed)
     starts, goals = np.empty((0, 2)), np.empty((0, 2))
     while len(starts) < config.pairs:

@@ -25,7 +25,7 @@ from scipy.stats import spearmanr
 from sklearn.cluster import KMeans
 
 from pclast_lite.core.config.representation import ProbeConfig
-from pclast_lite.core.device import DEVICE, with_threads
+from pclast_lite.core.device import DEVICE, gradient_step, with_threads
 from pclast_lite.envs.geometry import (
     GeodesicOracle,
     offset_pairs,
@@ -48,11 +48,21 @@ def kmeans(
     k-means is fitted on at most ``fit_size`` rows drawn at random, to bound its cost on 500K
     points, and then assigns every row to its nearest centre.
     """
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        raise ValueError(f"k must be a positive int; got {k!r}")
     features = np.asarray(features, dtype=np.float64)
     if features.ndim != 2 or len(features) < k:
         raise ValueError(f"features must be (n, d) with n >= k={k}; got {features.shape}")
+    if not np.isfinite(features).all():
+        raise ValueError("features must be finite (no NaN or inf)")
     rng = np.random.default_rng(seed)
     fit = features[rng.choice(len(features), min(fit_size, len(features)), replace=False)]
+    distinct = len(np.unique(fit, axis=0))
+    if distinct < k:
+        raise ValueError(
+            f"k={k} clusters need at least {k} distinct rows; the {len(fit)} rows fitted hold "
+            f"{distinct}"
+        )
     model = KMeans(n_clusters=k, n_init=4, random_state=seed).fit(fit)
     return model.predict(features), model.cluster_centers_
 
@@ -198,8 +208,5 @@ def fit_probe(latents: np.ndarray, positions: np.ndarray, config: ProbeConfig) -
             0, len(latents), (config.batch_size,), generator=generator, device=DEVICE
         )
         loss = (probe(latents[batch]) - targets[batch]).pow(2).sum(dim=1).mean()
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-        schedule.step()
+        gradient_step(optimizer, loss, schedule)
     return probe.eval()

@@ -44,8 +44,9 @@ from pclast_lite.data.maze import TransitionDataset, get_dataset
 from pclast_lite.envs.maze import PRESETS
 from pclast_lite.evaluation import metrics
 from pclast_lite.evaluation.harness import oracle as geodesic_oracle
+from pclast_lite.experiments.cli import grid_command
 from pclast_lite.experiments.planner_rows import planner_networks, score_rows
-from pclast_lite.experiments.runner import check_maze_and_seed, grid_command
+from pclast_lite.experiments.runner import check_maze_and_seed
 from pclast_lite.representation.map_fit import get_fitted_map
 from pclast_lite.representation.networks import PclastModel
 
@@ -84,6 +85,11 @@ class AblationRun:
     def __post_init__(self) -> None:
         if self.study not in STUDIES:
             raise ValueError(f"study must be one of {STUDIES}; got {self.study!r}")
+        if not isinstance(self.value, str):
+            raise TypeError(
+                f"value must be a str (e.g. '8' for k = 8, 'dm2', 'psi'); got "
+                f"{type(self.value).__name__} {self.value!r}"
+            )
         accepted = _accepted_values(self.study)
         if not accepted(self.value):
             raise ValueError(f"{self.value!r} is not a value of study {self.study!r}")

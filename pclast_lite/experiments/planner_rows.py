@@ -13,9 +13,11 @@ nucleus filter) leaves no path from the start's cluster to the goal's.
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 
+from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.device import run_parallel
 from pclast_lite.data.maze import TransitionDataset, get_dataset
@@ -115,8 +117,29 @@ def summarize_row(
     return standard, summary
 
 
+def check_rows(rows: Any, settings: Any) -> None:
+    """Refuse, before any work, planner ``rows`` that are not a non-empty list of distinct
+    :data:`PLANNER_ROWS` names whose levels ``settings.abstraction`` provides, or ``settings``
+    that are not a :class:`Settings`."""
+    expect_type("settings", settings, Settings)
+    if isinstance(rows, str) or not isinstance(rows, list | tuple) or not rows:
+        raise ValueError(f"rows must be a non-empty list of {list(PLANNER_ROWS)}; got {rows!r}")
+    unknown = [row for row in rows if row not in PLANNER_ROWS]
+    if unknown:
+        raise ValueError(f"unknown planner rows {unknown}; accepted: {list(PLANNER_ROWS)}")
+    if len(set(rows)) != len(rows):
+        raise ValueError(f"rows lists a row twice: {list(rows)}")
+    deepest = len(settings.abstraction.clusters) + 1
+    deep = [row for row in rows if PLANNER_ROWS[row][1] > deepest]
+    if deep:
+        raise ValueError(
+            f"rows {deep} need more levels than the {deepest} that settings.abstraction "
+            f"(clusters {settings.abstraction.clusters}) provides"
+        )
+
+
 def evaluate_rows(
-    maze: Maze, training_seed: int, rows: list[str], settings: Settings
+    maze: Maze | str, training_seed: int, rows: list[str], settings: Settings
 ) -> RowResults:
     """Evaluate the planner ``rows`` (names of :data:`PLANNER_ROWS`) with one trained model.
 
@@ -125,6 +148,10 @@ def evaluate_rows(
     walk; every row runs on the same :func:`~pclast_lite.evaluation.harness.evaluation_set` with
     ``settings.planner`` and is seeded with ``training_seed``.
     """
+    check_rows(rows, settings)
+    maze = get_maze(maze)
+    if isinstance(training_seed, bool) or not isinstance(training_seed, int) or training_seed < 0:
+        raise ValueError(f"training_seed must be a non-negative int; got {training_seed!r}")
     dataset = get_dataset(maze, settings.planning_data)
     model, refined = planner_networks(maze, training_seed, settings, dataset)
     return score_rows(model, refined, dataset, rows, settings, training_seed)
@@ -142,9 +169,7 @@ def score_rows(
     ``settings.planner`` plans with them) on the harness's pairs of ``dataset``'s maze: the
     hierarchy (``settings.abstraction``) is built over ψ of its walk and every row is seeded
     with ``seed``. :func:`evaluate_rows` with the planning model; the ablations with others."""
-    unknown = [row for row in rows if row not in PLANNER_ROWS]
-    if unknown:
-        raise ValueError(f"unknown planner rows {unknown}; accepted: {list(PLANNER_ROWS)}")
+    check_rows(rows, settings)
     maze = dataset.maze
     hierarchy = build_hierarchy(mapped_walk(model, dataset), settings.abstraction)
     pairs = evaluation_set(maze, settings.eval)

@@ -16,13 +16,11 @@ ones and writes one ``<run-id>.json`` record per run into the grid's folder:
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import sys
 import time
 import traceback
-from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
@@ -187,6 +185,7 @@ def run_one(run: RunSpec, settings: Settings, folder: Path | None = None) -> dic
     record = _new_record(run, settings.profile)
     try:
         with one_thread():
+            record["versions"] = versions()  # the host facts as the run sees them (one thread)
             dataset = run.walk(settings)
             record["config"] = run.record_config(settings, dataset.sha256)
             record.update(run.execute(settings, dataset))
@@ -235,6 +234,12 @@ def load_record(path: str | Path, run_type: type[RunSpec]) -> dict[str, Any]:
         )
     if record["profile"] not in PROFILES:
         raise ValueError(f"{path}: profile must be one of {PROFILES}; got {record['profile']!r}")
+    _check_results(path, record)
+    return record
+
+
+def _check_results(path: Path, record: dict[str, Any]) -> None:
+    """Raise a ValueError naming ``path`` unless the record's results are well formed."""
     for key in ("config", "metrics", "versions"):
         if not isinstance(record[key], dict):
             raise ValueError(f"{path}: {key} must be a JSON object; got {record[key]!r}")
@@ -255,7 +260,6 @@ def load_record(path: str | Path, run_type: type[RunSpec]) -> dict[str, Any]:
         or len(lists[0]) != len(lists[1])
     ):
         raise ValueError(f"{path}: the curve needs equally long 'steps' and 'success_rate' lists")
-    return record
 
 
 def is_finished(run: RunSpec, settings: Settings, folder: Path, dataset_sha256: str) -> bool:
@@ -363,46 +367,3 @@ def run_and_report(runs: list[RunSpec], settings: Settings, folder: Path, n_jobs
     for run_id in failed:
         print(f"failed: {run_id}", file=sys.stderr)
     return 1 if failed else 0
-
-
-def grid_command(
-    argv: list[str] | None,
-    prog: str,
-    description: str,
-    add_filters: Callable[[argparse.ArgumentParser], None],
-    runs_of: Callable[[Settings, argparse.Namespace], list[RunSpec]],
-) -> int:
-    """The command line of a grid: ``run`` or ``status``, ``--profile``, ``--jobs`` and the
-    grid's own filters (``add_filters``); ``runs_of`` builds the runs the arguments select.
-
-    A bad argument, or filters that select an invalid or empty grid, is a usage error: one line
-    on stderr and exit code 2, never a traceback.
-    """
-    parser = argparse.ArgumentParser(
-        prog=prog, description=description, formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
-    parser.add_argument("command", choices=("run", "status"), help="run the grid, or count it")
-    parser.add_argument(
-        "--profile",
-        choices=PROFILES,
-        default=None,
-        help="default: the current profile, as Settings.for_profile() reads it",
-    )
-    parser.add_argument("--jobs", type=int, default=1, help="parallel worker processes")
-    add_filters(parser)
-    args = parser.parse_args(argv)
-    if args.jobs < 1:
-        parser.error(f"--jobs must be at least 1; got {args.jobs}")
-    for name, value in vars(args).items():
-        if isinstance(value, list) and len(set(value)) != len(value):
-            parser.error(f"--{name} lists a value twice: {value}")
-    settings = Settings.for_profile(args.profile)
-    try:
-        runs = runs_of(settings, args)
-    except ValueError as error:
-        parser.error(str(error))
-    folder = runs[0].folder(settings)
-    if args.command == "status":
-        print_status(status(runs, folder), folder)
-        return 0
-    return run_and_report(runs, settings, folder, args.jobs)

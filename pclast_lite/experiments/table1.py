@@ -33,7 +33,8 @@ from pclast_lite.data.arm import ArmDataset, arm_dataset
 from pclast_lite.data.maze import TransitionDataset, get_dataset
 from pclast_lite.envs.maze import PRESETS
 from pclast_lite.evaluation.harness import arm_env, arm_pairs, evaluation_set
-from pclast_lite.experiments.runner import check_maze_and_seed, grid_command
+from pclast_lite.experiments.cli import grid_command
+from pclast_lite.experiments.runner import check_maze_and_seed
 from pclast_lite.representation.training import planning_model
 
 TABLE1_ROWS: dict[str, tuple[str, str, str]] = {

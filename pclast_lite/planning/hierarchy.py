@@ -27,6 +27,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 
+from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.planning import AbstractionConfig, PlannerConfig
 from pclast_lite.data.maze import TransitionDataset
 from pclast_lite.evaluation.metrics import kmeans
@@ -283,6 +284,10 @@ def mapped_walk(model: PclastModel, dataset: TransitionDataset) -> np.ndarray:
 
 def build_hierarchy(mapped_walk: np.ndarray, config: AbstractionConfig) -> Hierarchy:
     """One :class:`AbstractLevel` per entry of ``config.clusters`` (finest first)."""
+    expect_type("config", config, AbstractionConfig)
+    walk = np.asarray(mapped_walk)
+    if walk.ndim != 2 or walk.dtype.kind not in "iuf":
+        raise ValueError(f"mapped_walk must be a real (n, d) array; got {walk.dtype} {walk.shape}")
     built = [build_level(mapped_walk, k, config.seed, config.nucleus) for k in config.clusters]
     parents = []
     for (fine, fine_labels), (coarse, coarse_labels) in itertools.pairwise(built):

@@ -169,11 +169,11 @@ def adam_plan(
     else:
         init = torch.atanh((_initial_mean(config, warm_start) / MAX_ACTION).clamp(-0.99, 0.99))
     u = init.clone().requires_grad_(True)
-    optimiser = torch.optim.Adam([u], lr=config.adam_lr)
+    optimizer = torch.optim.Adam([u], lr=config.adam_lr)
     for _ in range(config.adam_steps):
         loss = objective((MAX_ACTION * torch.tanh(u))[None]).sum()
         (u.grad,) = torch.autograd.grad(loss, [u])
-        optimiser.step()
+        optimizer.step()
     return (MAX_ACTION * torch.tanh(u)).detach()
 
 

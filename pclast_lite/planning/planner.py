@@ -25,6 +25,7 @@ import time
 import numpy as np
 import torch
 
+from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.planning import PlannerConfig
 from pclast_lite.envs.maze import MAX_ACTION
 from pclast_lite.planning.hierarchy import Hierarchy
@@ -54,6 +55,16 @@ class Planner:
         seed: int = 0,
         refined: RefinedNetworks | None = None,
     ) -> None:
+        expect_type("model", model, PclastModel)
+        expect_type("config", config, PlannerConfig)
+        for name, value, kind in (
+            ("hierarchy", hierarchy, Hierarchy),
+            ("refined", refined, RefinedNetworks),
+        ):
+            if value is not None:
+                expect_type(name, value, kind)
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"seed must be a non-negative int; got {seed!r}")
         if cost not in COSTS:
             raise ValueError(f"cost must be one of {COSTS}; got {cost!r}")
         if not isinstance(levels, int) or levels < 1:
@@ -96,6 +107,13 @@ class Planner:
         shape = self.model.observation_shape
         if image.shape != shape:
             raise ValueError(f"observations must be images of shape {shape}; got {image.shape}")
+        if image.dtype.kind not in "uif" or (
+            image.dtype.kind == "f" and not np.isfinite(image).all()
+        ):
+            problem = " with NaN or inf" if image.dtype.kind == "f" else ""
+            raise ValueError(
+                f"observations must be real, finite images; got dtype {image.dtype}{problem}"
+            )
         return self.model.encoder(torch.as_tensor(image[None]))[0]
 
     @torch.no_grad()

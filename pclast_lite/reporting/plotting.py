@@ -44,7 +44,7 @@ def show_clusters(
     max_points: int = 40_000,
     seed: int = 0,
 ) -> None:
-    """Scatter ``positions`` coloured by cluster ``labels``, with the walls drawn on top."""
+    """Scatter ``positions`` colored by cluster ``labels``, with the walls drawn on top."""
     positions = np.asarray(positions)
     labels = np.asarray(labels)
     if len(positions) > max_points:
@@ -84,7 +84,7 @@ def show_paths(
     start: np.ndarray,
     goal: np.ndarray,
 ) -> None:
-    """Executed trajectories ``{label: (positions (T, 2), colour)}`` from ``start`` to ``goal``."""
+    """Executed trajectories ``{label: (positions (T, 2), color)}`` from ``start`` to ``goal``."""
     draw_walls(ax, maze)
     for label, (positions, color) in paths.items():
         ax.plot(

@@ -158,8 +158,8 @@ def paper_gaps(table: Table, rows: Iterable[str], mazes: Iterable[str]) -> dict[
     return gaps
 
 
-def _claims(mazes: tuple[str, ...]) -> dict[str, Callable[[Table], bool]]:
-    """The paper's claims about Table 1 as predicates on a table, over the columns ``mazes``."""
+def _model_free_claims(mazes: tuple[str, ...]) -> dict[str, Callable[[Table], bool]]:
+    """The paper's claims about Table 1's PPO and CQL rows, as predicates on a table."""
 
     def images_fail(t: Table) -> bool:
         rows = ("PPO (dense)", "PPO (sparse)", "CQL (sparse)")
@@ -188,23 +188,6 @@ def _claims(mazes: tuple[str, ...]) -> dict[str, Callable[[Table], bool]]:
         others = [m for m in mazes if m != "hallway"]
         return all(within(t, "CQL + PCLaSt (sparse)", "CQL + ACRO (sparse)", m) for m in others)
 
-    def rig_representations_beat_vae(t: Table) -> bool:
-        return all(ahead(t, f"RIG + {rep}", "RIG", mazes) for rep in ("ACRO", "PCLaSt"))
-
-    def rig_acro_matches_pclast(t: Table) -> bool:
-        return all(
-            t["RIG + ACRO", m][0] >= t["RIG + PCLaSt", m][0]
-            or within(t, "RIG + ACRO", "RIG + PCLaSt", m)
-            for m in mazes
-        )
-
-    def planner_beats_model_free(t: Table, row: str = "5-level + PCLaSt") -> bool:
-        best = {m: max(t[r, m][0] for r in TABLE1_ROWS) for m in mazes}
-        return all(t[row, m][0] > best[m] for m in mazes)
-
-    def paper_planner_beats_model_free(t: Table) -> bool:
-        return planner_beats_model_free(t, "5-level + PCLaSt" + PAPER_SETTINGS)
-
     return {
         "PPO and CQL on images stay at or below 15 % on every maze": images_fail,
         "PPO: ACRO and PCLaSt both beat images, every maze and reward": (
@@ -216,10 +199,41 @@ def _claims(mazes: tuple[str, ...]) -> dict[str, Callable[[Table], bool]]:
         "CQL: PCLaSt and ACRO within 2 combined s.e. of each other on Rooms and Spiral": (
             cql_level_elsewhere
         ),
+    }
+
+
+def _rig_claims(mazes: tuple[str, ...]) -> dict[str, Callable[[Table], bool]]:
+    """The paper's claims about Table 1's RIG rows, as predicates on a table."""
+
+    def rig_representations_beat_vae(t: Table) -> bool:
+        return all(ahead(t, f"RIG + {rep}", "RIG", mazes) for rep in ("ACRO", "PCLaSt"))
+
+    def rig_acro_matches_pclast(t: Table) -> bool:
+        return all(
+            t["RIG + ACRO", m][0] >= t["RIG + PCLaSt", m][0]
+            or within(t, "RIG + ACRO", "RIG + PCLaSt", m)
+            for m in mazes
+        )
+
+    return {
         "RIG: ACRO and PCLaSt both beat the VAE, every maze": rig_representations_beat_vae,
         "RIG: ACRO matches or beats PCLaSt, every maze (the paper's RIG rows)": (
             rig_acro_matches_pclast
         ),
+    }
+
+
+def _planner_claims(mazes: tuple[str, ...]) -> dict[str, Callable[[Table], bool]]:
+    """The paper's claim that its planner beats every model-free row, for both settings."""
+
+    def planner_beats_model_free(t: Table, row: str = "5-level + PCLaSt") -> bool:
+        best = {m: max(t[r, m][0] for r in TABLE1_ROWS) for m in mazes}
+        return all(t[row, m][0] > best[m] for m in mazes)
+
+    def paper_planner_beats_model_free(t: Table) -> bool:
+        return planner_beats_model_free(t, "5-level + PCLaSt" + PAPER_SETTINGS)
+
+    return {
         "the 5-level planner with the paper's settings beats every model-free row, every maze": (
             paper_planner_beats_model_free
         ),
@@ -227,6 +241,11 @@ def _claims(mazes: tuple[str, ...]) -> dict[str, Callable[[Table], bool]]:
             planner_beats_model_free
         ),
     }
+
+
+def _claims(mazes: tuple[str, ...]) -> dict[str, Callable[[Table], bool]]:
+    """The paper's claims about Table 1 as predicates on a table, over the columns ``mazes``."""
+    return {**_model_free_claims(mazes), **_rig_claims(mazes), **_planner_claims(mazes)}
 
 
 CLAIMS = tuple(_claims(paper.MAZES))

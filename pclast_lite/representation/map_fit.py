@@ -12,7 +12,7 @@ the final φ without touching φ, f_AC or δ; the planner then runs unchanged wi
   largest distances that obey the constraint are shortest-path step counts, so d learns the
   number of steps between two states, not just "within d_m steps or not". The constraint
   ``E[relu(d(x_t, x_{t+1}) − 1)²] ≤ ε²`` is enforced with a Lagrange multiplier λ ≥ 0 learnt
-  by gradient ascent on the same optimiser. QRL learns an asymmetric quasimetric; this d is
+  by gradient ascent on the same optimizer. QRL learns an asymmetric quasimetric; this d is
   Euclidean, hence symmetric (a metric is a quasimetric), because the mazes' moves are
   reversible and the planner's clusters and costs are Euclidean in ψ's space.
 
@@ -37,7 +37,7 @@ from pclast_lite.core.cache import checkpoint_path
 from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.representation import MapFitConfig
 from pclast_lite.core.config.settings import Settings
-from pclast_lite.core.device import DEVICE, with_threads
+from pclast_lite.core.device import DEVICE, gradient_step, with_threads
 from pclast_lite.core.progress import progress
 from pclast_lite.data.maze import TransitionDataset, get_dataset
 from pclast_lite.envs.maze import Maze, get_maze
@@ -100,6 +100,40 @@ def quasimetric_loss(
 # ---------------------------------------------------------------------------------------------
 
 
+def _batch_loss(
+    psi: PclastMap,
+    multiplier: torch.Tensor,
+    table: torch.Tensor,
+    pixels: torch.Tensor,
+    t: torch.Tensor,
+    config: MapFitConfig,
+    generator: torch.Generator,
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """The objective of ``config`` on the batch of anchors ``t``, drawing its partners."""
+    n = len(pixels) - 1
+    batch = len(t)
+    if config.objective == "quasimetric":
+        a, b = torch.randint(0, n + 1, (2, batch), generator=generator)
+        return quasimetric_loss(
+            psi,
+            multiplier,
+            table[pixels[t]],
+            table[pixels[t + 1]],
+            table[pixels[a]],
+            table[pixels[b]],
+            config,
+        )
+    d = torch.randint(1, config.d_m + 1, (batch,), generator=generator)
+    draws = 1 if config.negatives == "random" else config.hard_candidates
+    r = torch.randint(0, n + 1, (batch, draws), generator=generator)
+    s_t = table[pixels[t]]
+    if config.negatives == "hard":
+        s_neg = hard_negatives(psi, s_t, table[pixels[r]])
+    else:
+        s_neg = table[pixels[r[:, 0]]]
+    return contrastive_loss(psi, s_t, table[pixels[t + d]], s_neg)
+
+
 def fit_map(
     table: torch.Tensor,
     pixels: torch.Tensor,
@@ -132,31 +166,8 @@ def fit_map(
     batch, log, window, start = config.batch_size, [], [], time.perf_counter()
     for step in progress(range(1, config.steps + 1), total=config.steps, desc="fit ψ"):
         t = torch.randint(0, n - config.d_m + 1, (batch,), generator=generator)
-        if config.objective == "quasimetric":
-            a, b = torch.randint(0, n + 1, (2, batch), generator=generator)
-            loss, parts = quasimetric_loss(
-                psi,
-                multiplier,
-                table[pixels[t]],
-                table[pixels[t + 1]],
-                table[pixels[a]],
-                table[pixels[b]],
-                config,
-            )
-        else:
-            d = torch.randint(1, config.d_m + 1, (batch,), generator=generator)
-            draws = 1 if config.negatives == "random" else config.hard_candidates
-            r = torch.randint(0, n + 1, (batch, draws), generator=generator)
-            s_t = table[pixels[t]]
-            if config.negatives == "hard":
-                s_neg = hard_negatives(psi, s_t, table[pixels[r]])
-            else:
-                s_neg = table[pixels[r[:, 0]]]
-            loss, parts = contrastive_loss(psi, s_t, table[pixels[t + d]], s_neg)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-        schedule.step()
+        loss, parts = _batch_loss(psi, multiplier, table, pixels, t, config, generator)
+        gradient_step(optimizer, loss, schedule)
         window.append(parts)
         if step % config.log_every == 0 or step == config.steps:
             entry = {key: float(np.mean([w[key] for w in window])) for key in window[0]}

@@ -28,7 +28,7 @@ from pclast_lite.core.cache import checkpoint_path, load_or_build, read_checkpoi
 from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.representation import RefineConfig
 from pclast_lite.core.config.settings import Settings
-from pclast_lite.core.device import DEVICE, with_threads
+from pclast_lite.core.device import DEVICE, gradient_step, with_threads
 from pclast_lite.core.progress import progress
 from pclast_lite.data.maze import TransitionDataset, get_dataset
 from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze
@@ -87,10 +87,7 @@ def fit_forward_model(
                 error = (target - mean).pow(2)
             loss = loss + error.sum(dim=1).mean()
             state = mean
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-        schedule.step()
+        gradient_step(optimizer, loss, schedule)
         window.append(loss.item())
         if step % config.log_every == 0 or step == config.forward_steps:
             log.append(_log_entry(step, window, start))
@@ -123,10 +120,7 @@ def fit_one_step_inverse(
         t = torch.randint(0, len(actions), (config.batch_size,), generator=generator)
         s_t, s_next = table[pixels[t]], table[pixels[t + 1]]
         loss, _ = inverse_loss(one_step, cfg, s_t, s_next, ones, actions[t])
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-        schedule.step()
+        gradient_step(optimizer, loss, schedule)
         window.append(loss.item())
         if step % config.log_every == 0 or step == config.inverse_steps:
             log.append(_log_entry(step, window, start))
@@ -197,29 +191,16 @@ def cached_network(
     return load_or_build(path, load, build)
 
 
-def get_refined(
-    maze: Maze | str,
-    training_seed: int,
-    settings: Settings,
-    dataset: TransitionDataset | None = None,
-) -> tuple[PclastModel, RefinedNetworks]:
-    """The planning model of ``training_seed`` and its refined δ and f₁, trained once and cached.
-
-    Each network is cached under the planning model's own key (maze, walk, configs, seed) and
-    the :class:`RefineConfig` fields it depends on (:data:`FORWARD_FIELDS`,
-    :data:`INVERSE_FIELDS`), so that variants of δ share one f₁.
-    """
-    maze = get_maze(maze)
-    expect_type("settings", settings, Settings)
-    dataset = get_dataset(maze, settings.planning_data) if dataset is None else dataset
-    model = planning_model(maze, training_seed, settings, dataset)
-    config, cfg = settings.refine, model.config
-    base = {
-        "maze": maze.to_dict(),
-        "dataset_sha256": dataset.sha256,
-        "model_config": cfg.to_dict(),
-        "train_config": settings.planning_train_for(training_seed).to_dict(),
-    }
+def _cached_refits(
+    maze: Maze,
+    model: PclastModel,
+    dataset: TransitionDataset,
+    base: dict[str, Any],
+    config: RefineConfig,
+) -> RefinedNetworks:
+    """δ and f₁ of ``model`` from the cache, each fitted first if missing; ``base`` is the
+    planning model's cache key, to which each network adds the fields it depends on."""
+    cfg = model.config
     walk: list[_Walk] = []  # built once, and only if a network must be trained
 
     def read_walk() -> _Walk:
@@ -249,13 +230,37 @@ def get_refined(
         networks["forward"],
         networks["inverse"],
     )
-    refined = RefinedNetworks(
+    return RefinedNetworks(
         forward_model=delta,
         one_step_inverse=one_step,
         log={"forward": forward_log, "inverse": inverse_log},
         seconds=forward_s + inverse_s,
     )
-    return model, refined
+
+
+def get_refined(
+    maze: Maze | str,
+    training_seed: int,
+    settings: Settings,
+    dataset: TransitionDataset | None = None,
+) -> tuple[PclastModel, RefinedNetworks]:
+    """The planning model of ``training_seed`` and its refined δ and f₁, trained once and cached.
+
+    Each network is cached under the planning model's own key (maze, walk, configs, seed) and
+    the :class:`RefineConfig` fields it depends on (:data:`FORWARD_FIELDS`,
+    :data:`INVERSE_FIELDS`), so that variants of δ share one f₁.
+    """
+    maze = get_maze(maze)
+    expect_type("settings", settings, Settings)
+    dataset = get_dataset(maze, settings.planning_data) if dataset is None else dataset
+    model = planning_model(maze, training_seed, settings, dataset)
+    base = {
+        "maze": maze.to_dict(),
+        "dataset_sha256": dataset.sha256,
+        "model_config": model.config.to_dict(),
+        "train_config": settings.planning_train_for(training_seed).to_dict(),
+    }
+    return model, _cached_refits(maze, model, dataset, base, settings.refine)
 
 
 # ---------------------------------------------------------------------------------------------

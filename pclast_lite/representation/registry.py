@@ -8,7 +8,7 @@
 * ``homer``: real-vs-imposter transition classification (:mod:`~.homer`);
 * ``curl``: augmentation contrast with a momentum key encoder (:mod:`~.curl`).
 
-Every one has the same encoder (:class:`~pclast_lite.representation.networks.CompactEncoder`,
+Every one has the same encoder (:class:`~pclast_lite.representation.encoders.CompactEncoder`,
 256-d), data (the exogenous-noise random walk), steps, batch size and learning rate.
 :func:`get_representation` trains one or loads it from the cache.
 """
@@ -27,11 +27,12 @@ from pclast_lite.core.cache import checkpoint_path, load_or_build, read_checkpoi
 from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.representation import ModelConfig, TrainConfig
 from pclast_lite.core.config.studies import ExoConfig
-from pclast_lite.core.device import DEVICE, torch_threads, with_threads
+from pclast_lite.core.device import DEVICE, gradient_step, torch_threads, with_threads
 from pclast_lite.core.progress import progress
 from pclast_lite.core.seeding import seed_everything
 from pclast_lite.data.maze import TransitionDataset
-from pclast_lite.representation.networks import CompactEncoder, PclastMap, PclastModel
+from pclast_lite.representation.encoders import CompactEncoder
+from pclast_lite.representation.networks import PclastMap, PclastModel
 from pclast_lite.representation.objectives.curl import CurlObjective
 from pclast_lite.representation.objectives.driml import DrimlObjective
 from pclast_lite.representation.objectives.homer import HomerObjective
@@ -107,9 +108,7 @@ def train_objective(
         loss = objective.loss(encoder, dataset, t, rng)
         if not torch.isfinite(loss):
             raise FloatingPointError(f"the {name} loss is not finite at step {step}")
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
+        gradient_step(optimizer, loss)
         if isinstance(objective, CurlObjective):
             objective.after_step(encoder)
         if step % 50 == 0 or step == steps:

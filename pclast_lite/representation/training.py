@@ -34,7 +34,7 @@ from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.representation import DataConfig, ModelConfig, TrainConfig
 from pclast_lite.core.config.settings import DEFAULT_PROFILE, Settings
 from pclast_lite.core.config.studies import ArmConfig
-from pclast_lite.core.device import DEVICE, with_threads
+from pclast_lite.core.device import DEVICE, gradient_step, with_threads
 from pclast_lite.core.progress import progress
 from pclast_lite.core.seeding import seed_everything
 from pclast_lite.data.arm import ArmDataset
@@ -134,9 +134,7 @@ def train(
                 f"the joint loss is not finite at step {step} ({parts}); lower the learning rate "
                 "or check the loss weights. Nothing is saved."
             )
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
+        gradient_step(optimizer, loss)
         window.append(parts)
         if step % train_config.log_every == 0 or step == train_config.steps:
             entry = {key: float(np.mean([w[key] for w in window])) for key in window[0]}

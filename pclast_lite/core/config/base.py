@@ -1,4 +1,4 @@
-"""The base of every stage's configuration (:class:`_Config`: ``to_dict`` / ``from_dict``) and
+"""The base of every stage's configuration (:class:`_Config` and its ``to_dict``) and
 the argument checks they share.
 """
 
@@ -56,3 +56,17 @@ def expect_type(name: str, value: Any, kind: type) -> None:
 def _unit_interval(name: str, value: Any) -> None:
     if not isinstance(value, float) or not 0.0 < value < 1.0:
         raise ValueError(f"{name} must be a float in (0, 1); got {value!r}")
+
+
+def _distinct_tuple(name: str, value: Any, kind: type) -> None:
+    """Refuse ``value`` unless it is a non-empty tuple of distinct ``kind`` items (a string is
+    not a tuple of names: it would be read letter by letter)."""
+    if not isinstance(value, tuple) or not value:
+        raise ValueError(
+            f"{name} must be a non-empty tuple of {kind.__name__}; got {type(value).__name__} "
+            f"{value!r}"
+        )
+    if not all(isinstance(v, kind) and not isinstance(v, bool) for v in value):
+        raise ValueError(f"{name} must hold only {kind.__name__} items; got {value!r}")
+    if len(set(value)) != len(value):
+        raise ValueError(f"{name} lists an item twice: {value!r}")

@@ -5,12 +5,12 @@ low-level planner (:class:`PlannerConfig`), notebook 04's forward-model study
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 from pclast_lite.core.config.base import (
     _Config,
+    _distinct_tuple,
     _non_negative_int,
     _positive_float,
     _positive_int,
@@ -188,16 +188,21 @@ class EvalConfig(_Config):
 
     def __post_init__(self) -> None:
         _positive_int("pairs", self.pairs)
-        if not self.training_seeds:
-            raise ValueError("training_seeds must name at least one seed")
+        _distinct_tuple("training_seeds", self.training_seeds, int)
         for seed in self.training_seeds:
             _non_negative_int("training_seeds entry", seed)
-        if not self.mazes or not all(isinstance(m, str) for m in self.mazes):
-            raise ValueError(f"mazes must name at least one maze; got {self.mazes!r}")
+        _distinct_tuple("mazes", self.mazes, str)
         _non_negative_int("pair_seed", self.pair_seed)
-        if not isinstance(self.budget_factor, float) or not 1.0 <= self.budget_factor < math.inf:
+        # Bounded so that a budget is always a modest positive step count.
+        if not isinstance(self.budget_factor, float) or not 1.0 <= self.budget_factor <= 100.0:
             raise ValueError(
-                f"budget_factor must be a finite float >= 1; got {self.budget_factor!r}"
+                f"budget_factor must be a float in [1, 100]; got {self.budget_factor!r}"
             )
-        if not isinstance(self.budget_extra, int) or self.budget_extra < 0:
-            raise ValueError(f"budget_extra must be a non-negative int; got {self.budget_extra!r}")
+        if (
+            isinstance(self.budget_extra, bool)
+            or not isinstance(self.budget_extra, int)
+            or not 0 <= self.budget_extra <= 10_000
+        ):
+            raise ValueError(
+                f"budget_extra must be an int in [0, 10000]; got {self.budget_extra!r}"
+            )

@@ -155,7 +155,15 @@ def _quick() -> Settings:
         rig=RIGConfig(env_steps=1500, learning_starts=500, vae_steps=200, curve_points=2),
         refine=RefineConfig(forward_steps=3000, inverse_steps=3000),
         map_fit=MapFitConfig(steps=200),
-        ablation=AblationConfig(
+        forward_study=ForwardStudyConfig(lengths=(500, 1000, 3000), design_steps=500),
+        **_quick_studies(),
+    )
+
+
+def _quick_studies() -> dict[str, AblationConfig | ExoConfig | ArmConfig]:
+    """The quick profile's sizes of the studies: the ablation grid, notebook 07 and notebook 08."""
+    return {
+        "ablation": AblationConfig(
             mazes=("hallway",),
             seeds=(0,),
             # table2's "psi" would repeat kmax 10's run: the same model scored by the same planner.
@@ -168,8 +176,7 @@ def _quick() -> Settings:
             wall_pairs=300,
             fragmentation_states=20_000,
         ),
-        forward_study=ForwardStudyConfig(lengths=(500, 1000, 3000), design_steps=500),
-        exo=ExoConfig(
+        "exo": ExoConfig(
             walk_transitions=30_000,
             quality_transitions=5000,
             representation_steps=200,
@@ -177,7 +184,7 @@ def _quick() -> Settings:
             probe_steps=500,
             pairs=10,
         ),
-        arm=ArmConfig(
+        "arm": ArmConfig(
             walk_transitions=30_000,
             train_steps=400,
             batch_size=128,
@@ -189,7 +196,7 @@ def _quick() -> Settings:
             planner_rows=("2-level + PCLaSt",),
             baseline_seeds=(),
         ),
-    )
+    }
 
 
 _BUILDERS: dict[str, Callable[[], Settings]] = {DEFAULT_PROFILE: _paper, "quick": _quick}

@@ -9,6 +9,7 @@ from typing import Any
 
 from pclast_lite.core.config.base import (
     _Config,
+    _distinct_tuple,
     _non_negative_int,
     _positive_float,
     _positive_int,
@@ -20,7 +21,9 @@ from pclast_lite.core.config.representation import (
     ProbeConfig,
     TrainConfig,
 )
+from pclast_lite.envs.arm import PlanarArm
 from pclast_lite.envs.exo_maze import check_layout
+from pclast_lite.envs.maze import PRESETS
 
 STUDIES = ("clusters", "maps", "kmax", "table2")
 """The studies of the ablation sweep (:mod:`pclast_lite.experiments.ablations`), cheapest first."""
@@ -94,8 +97,23 @@ class AblationConfig(_Config):
     """k of the k-means whose fragmentation is measured."""
 
     def __post_init__(self) -> None:
-        if not self.mazes or not self.seeds:
-            raise ValueError("mazes and seeds must each name at least one entry")
+        # Tuples of distinct entries: a string would be read letter by letter, a repeat would
+        # make the same run twice.
+        for name, kind in (
+            ("mazes", str),
+            ("seeds", int),
+            ("studies", str),
+            ("cluster_counts", int),
+            ("map_variants", str),
+            ("k_max_values", int),
+            ("contrastive_targets", str),
+        ):
+            _distinct_tuple(name, getattr(self, name), kind)
+        if self.one_seed_studies:
+            _distinct_tuple("one_seed_studies", self.one_seed_studies, str)
+        unknown = [maze for maze in self.mazes if maze not in PRESETS]
+        if unknown:
+            raise ValueError(f"mazes must be taken from {sorted(PRESETS)}; got {unknown}")
         for seed in self.seeds:
             _non_negative_int("seeds entry", seed)
         if not self.studies:
@@ -205,6 +223,10 @@ class ExoConfig(_Config):
         for name in ("distractors", "layout_seed", "curl_shift", "seed"):
             _non_negative_int(name, getattr(self, name))
         check_layout(self.grid, self.distractors)  # the environment's own rule
+        if self.maze not in PRESETS:
+            raise ValueError(
+                f"maze must be one of the presets {sorted(PRESETS)}; got {self.maze!r}"
+            )
         _unit_interval("random_share", self.random_share)
         _unit_interval("curl_momentum", self.curl_momentum)
         _positive_float("lr", self.lr)
@@ -281,6 +303,9 @@ class ArmConfig(_Config):
             raise ValueError(
                 f"encoder must be 'pooled' or 'cnn' (RGB encoders); got {self.encoder!r}"
             )
+        PlanarArm(self.obstacles)  # the arm's own rule: boxes on the table, clear of the base
+        if not isinstance(self.obstacles, tuple):
+            raise ValueError(f"obstacles must be a tuple of boxes; got {self.obstacles!r}")
 
     @property
     def data(self) -> DataConfig:

@@ -8,7 +8,7 @@ from torch.nn import functional as F
 
 from pclast_lite.core.device import DEVICE
 from pclast_lite.data.maze import TransitionDataset
-from pclast_lite.representation.networks import CompactEncoder
+from pclast_lite.representation.encoders import CompactEncoder
 
 EMBEDDING = 128
 """Size of the contrastive heads' embeddings (DRIML)."""

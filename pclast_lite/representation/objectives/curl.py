@@ -22,7 +22,7 @@ from torch import nn
 from pclast_lite.core.device import DEVICE
 from pclast_lite.data.maze import TransitionDataset
 from pclast_lite.envs.observation import GRID_SIZE
-from pclast_lite.representation.networks import CompactEncoder
+from pclast_lite.representation.encoders import CompactEncoder
 from pclast_lite.representation.objectives.common import info_nce
 
 
