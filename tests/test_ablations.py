@@ -68,7 +68,7 @@ def test_runs_are_validated(args, match):
         ({"k_max_values": (0,)}, "k_max_values entry must be a positive int"),
         ({"contrastive_targets": ("both",)}, "contrastive_targets must be taken from"),
         ({"local_radius": 0.0}, "local_radius"),
-        ({"seeds": ()}, "at least one entry"),
+        ({"seeds": ()}, "seeds must be a non-empty tuple"),
         ({"one_seed_studies": ("depth",)}, "one_seed_studies must be taken from"),
         ({"trained_planner": "mine"}, "trained_planner must be"),
     ],

@@ -161,9 +161,13 @@ def test_step_is_deterministic_and_checks_its_input():
         ARM.step([0.0, 0.0, 0.0], [0.1, 0.0])
     with pytest.raises(ValueError, match="obstacle"):
         PlanarArm(obstacles=((0.5, 0.5, 0.4, 0.6),))
-    # A table with no valid pose is an error after a bounded number of rounds, not a hang.
+    # A box over the base is refused at once; one that leaves the base free but blocks every
+    # pose (the first link always rises past y = 0.05) is an error after a bounded number of
+    # rounds, not a hang.
+    with pytest.raises(ValueError, match="base"):
+        PlanarArm(obstacles=((0.0, 0.0, 1.0, 1.0),))
     with pytest.raises(RuntimeError, match="could not sample"):
-        PlanarArm(obstacles=((0.0, 0.0, 1.0, 1.0),)).sample_valid(rng, 2000)
+        PlanarArm(obstacles=((0.0, 0.05, 1.0, 1.0),)).sample_valid(rng, 2000)
 
 
 def test_rendering_matches_the_state():

@@ -140,10 +140,10 @@ def test_summary_of_all_failures_has_nan_steps():
     ("kwargs", "match"),
     [
         ({"pairs": 0}, "pairs must be a positive int"),
-        ({"training_seeds": ()}, "at least one seed"),
+        ({"training_seeds": ()}, "training_seeds must be a non-empty tuple"),
         ({"budget_factor": 0.5}, "budget_factor"),
         ({"budget_extra": -1}, "budget_extra"),
-        ({"mazes": ()}, "mazes must name"),
+        ({"mazes": ()}, "mazes must be a non-empty tuple"),
     ],
 )
 def test_eval_config_validates(kwargs, match):

@@ -36,6 +36,46 @@ COSTS = ("pclast", "acro")
 """The accepted low-level costs."""
 
 
+def _check_arguments(
+    model: PclastModel,
+    config: PlannerConfig,
+    hierarchy: Hierarchy | None,
+    levels: int,
+    cost: str,
+    seed: int,
+    refined: RefinedNetworks | None,
+) -> None:
+    """Refuse :class:`Planner`'s arguments unless they fit together (a clear error otherwise)."""
+    expect_type("model", model, PclastModel)
+    expect_type("config", config, PlannerConfig)
+    for name, value, kind in (
+        ("hierarchy", hierarchy, Hierarchy),
+        ("refined", refined, RefinedNetworks),
+    ):
+        if value is not None:
+            expect_type(name, value, kind)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be a non-negative int; got {seed!r}")
+    if cost not in COSTS:
+        raise ValueError(f"cost must be one of {COSTS}; got {cost!r}")
+    if not isinstance(levels, int) or levels < 1:
+        raise ValueError(f"levels must be a positive int (1 = low level only); got {levels!r}")
+    if levels > 1 and hierarchy is None:
+        raise ValueError(f"levels={levels} needs a hierarchy; pass one or use levels=1")
+    if levels > 1 and cost != "pclast":
+        raise ValueError("the hierarchy's waypoints are PCLaSt states; use cost='pclast'")
+    if hierarchy is not None and not 1 <= levels <= len(hierarchy.levels) + 1:
+        raise ValueError(f"levels must be in [1, {len(hierarchy.levels) + 1}]; got {levels}")
+    if config.networks == "refined" and refined is None:
+        raise ValueError(
+            "PlannerConfig.networks='refined' needs the refined networks "
+            "(pclast_lite.representation.refine.get_refined); pass refined=..., or use "
+            "networks='joint'"
+        )
+    if config.finish == "phi_target" and hierarchy is None:
+        raise ValueError("finish='phi_target' needs a hierarchy: its trigger is the goal's cluster")
+
+
 class Planner:
     """An n-level MPC agent over a trained :class:`PclastModel`.
 
@@ -55,36 +95,7 @@ class Planner:
         seed: int = 0,
         refined: RefinedNetworks | None = None,
     ) -> None:
-        expect_type("model", model, PclastModel)
-        expect_type("config", config, PlannerConfig)
-        for name, value, kind in (
-            ("hierarchy", hierarchy, Hierarchy),
-            ("refined", refined, RefinedNetworks),
-        ):
-            if value is not None:
-                expect_type(name, value, kind)
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ValueError(f"seed must be a non-negative int; got {seed!r}")
-        if cost not in COSTS:
-            raise ValueError(f"cost must be one of {COSTS}; got {cost!r}")
-        if not isinstance(levels, int) or levels < 1:
-            raise ValueError(f"levels must be a positive int (1 = low level only); got {levels!r}")
-        if levels > 1 and hierarchy is None:
-            raise ValueError(f"levels={levels} needs a hierarchy; pass one or use levels=1")
-        if levels > 1 and cost != "pclast":
-            raise ValueError("the hierarchy's waypoints are PCLaSt states; use cost='pclast'")
-        if hierarchy is not None and not 1 <= levels <= len(hierarchy.levels) + 1:
-            raise ValueError(f"levels must be in [1, {len(hierarchy.levels) + 1}]; got {levels}")
-        if config.networks == "refined" and refined is None:
-            raise ValueError(
-                "PlannerConfig.networks='refined' needs the refined networks "
-                "(pclast_lite.representation.refine.get_refined); pass refined=..., or use "
-                "networks='joint'"
-            )
-        if config.finish == "phi_target" and hierarchy is None:
-            raise ValueError(
-                "finish='phi_target' needs a hierarchy: its trigger is the goal's cluster"
-            )
+        _check_arguments(model, config, hierarchy, levels, cost, seed, refined)
         self.model = model.eval()
         self.config = config
         if config.networks == "refined" and refined is not None:

@@ -97,46 +97,7 @@ class AblationConfig(_Config):
     """k of the k-means whose fragmentation is measured."""
 
     def __post_init__(self) -> None:
-        # Tuples of distinct entries: a string would be read letter by letter, a repeat would
-        # make the same run twice.
-        for name, kind in (
-            ("mazes", str),
-            ("seeds", int),
-            ("studies", str),
-            ("cluster_counts", int),
-            ("map_variants", str),
-            ("k_max_values", int),
-            ("contrastive_targets", str),
-        ):
-            _distinct_tuple(name, getattr(self, name), kind)
-        if self.one_seed_studies:
-            _distinct_tuple("one_seed_studies", self.one_seed_studies, str)
-        unknown = [maze for maze in self.mazes if maze not in PRESETS]
-        if unknown:
-            raise ValueError(f"mazes must be taken from {sorted(PRESETS)}; got {unknown}")
-        for seed in self.seeds:
-            _non_negative_int("seeds entry", seed)
-        if not self.studies:
-            raise ValueError(f"studies must be taken from {STUDIES}; got {self.studies!r}")
-        for name in ("studies", "one_seed_studies"):
-            chosen = getattr(self, name)
-            if any(s not in STUDIES for s in chosen):
-                raise ValueError(f"{name} must be taken from {STUDIES}; got {chosen!r}")
-        for k in self.cluster_counts:
-            if not isinstance(k, int) or k < 2:
-                raise ValueError(f"cluster_counts must be ints >= 2; got {self.cluster_counts!r}")
-        for name in self.map_variants:
-            if name not in MAP_VARIANTS:
-                raise ValueError(
-                    f"map_variants must be taken from {list(MAP_VARIANTS)}; got {name!r}"
-                )
-        for k in self.k_max_values:
-            _positive_int("k_max_values entry", k)
-        for target in self.contrastive_targets:
-            if target not in CONTRASTIVE_TARGETS:
-                raise ValueError(
-                    f"contrastive_targets must be taken from {CONTRASTIVE_TARGETS}; got {target!r}"
-                )
+        self._check_grid()
         for name in (
             "random_pairs",
             "local_pairs",
@@ -150,6 +111,38 @@ class AblationConfig(_Config):
             raise ValueError(
                 f"trained_planner must be 'paper' or 'default'; got {self.trained_planner!r}"
             )
+
+    def _check_grid(self) -> None:
+        """The grid's tuples hold distinct, accepted entries: a string would be read letter by
+        letter, and a repeat would make the same run twice."""
+        for name, kind in (
+            ("mazes", str),
+            ("seeds", int),
+            ("studies", str),
+            ("cluster_counts", int),
+            ("map_variants", str),
+            ("k_max_values", int),
+            ("contrastive_targets", str),
+        ):
+            _distinct_tuple(name, getattr(self, name), kind)
+        if self.one_seed_studies:
+            _distinct_tuple("one_seed_studies", self.one_seed_studies, str)
+        for name, accepted in (
+            ("mazes", tuple(sorted(PRESETS))),
+            ("studies", STUDIES),
+            ("one_seed_studies", STUDIES),
+            ("map_variants", tuple(MAP_VARIANTS)),
+            ("contrastive_targets", CONTRASTIVE_TARGETS),
+        ):
+            unknown = [v for v in getattr(self, name) if v not in accepted]
+            if unknown:
+                raise ValueError(f"{name} must be taken from {list(accepted)}; got {unknown}")
+        for seed in self.seeds:
+            _non_negative_int("seeds entry", seed)
+        if any(k < 2 for k in self.cluster_counts):
+            raise ValueError(f"cluster_counts must be ints >= 2; got {self.cluster_counts!r}")
+        for k in self.k_max_values:
+            _positive_int("k_max_values entry", k)
 
 
 @dataclass(frozen=True)
