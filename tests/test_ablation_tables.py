@@ -36,12 +36,12 @@ def _synthetic() -> AblationRecords:
     assert {(r.study, r.value, r.seed) for r in ablation_runs(settings)} == {
         ("kmax", v, s) for v, s in rates
     }
-    return AblationRecords(settings, records, missing=[])
+    return AblationRecords(settings, records, missing=[], seeds={"kmax": [0, 1]})
 
 
 def test_a_cell_averages_the_seeds_with_the_seed_cell_error():
     table = _synthetic()
-    assert table.seeds == {"kmax": [0, 1]} and len(table) == 4
+    assert len(table) == 4
     one, ten = table.cell("kmax", 1, "hallway"), table.cell("kmax", 10, "hallway")
     assert one["spl"] == pytest.approx(0.2) and one["success_by_seed"] == [10.0, 30.0]
     assert (one["success_rate"], one["success_se"]) == seed_cell([10.0, 30.0], FULL.eval.pairs)
@@ -68,4 +68,9 @@ def test_compute_adds_the_records_seconds():
 def test_the_committed_grid_loads_whole():
     table = AblationRecords.load(FULL)
     assert not table.missing and len(table) == len(ablation_runs(FULL))
+    grid = FULL.ablation
+    assert table.seeds == {
+        study: [grid.seeds[0]] if study in grid.one_seed_studies else list(grid.seeds)
+        for study in grid.studies
+    }
     assert all(record["status"] == "ok" for record in table.values())

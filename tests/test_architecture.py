@@ -40,6 +40,9 @@ def _modules() -> list[str]:
     )
 
 
+_KNOWN = set(_modules())
+
+
 def _imports(module: str) -> set[str]:
     """Every pclast_lite module ``module`` imports anywhere in its source, lazily or not."""
     relative = Path(*module.split(".")[1:])
@@ -51,8 +54,7 @@ def _imports(module: str) -> set[str]:
             found |= {node.module} | {f"{node.module}.{a.name}" for a in node.names}
         elif isinstance(node, ast.Import):
             found |= {a.name for a in node.names}
-    known = set(_modules())
-    return {name for name in found if name in known and name != module}
+    return {name for name in found if name in _KNOWN and name != module}
 
 
 def _layer(module: str) -> str | None:

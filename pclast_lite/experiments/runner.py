@@ -182,17 +182,16 @@ def run_one(run: RunSpec, settings: Settings, folder: Path | None = None) -> dic
     """
     folder = run.folder(settings) if folder is None else folder
     start = time.perf_counter()
-    record = _new_record(run, settings.profile)
-    try:
-        with one_thread():
-            record["versions"] = versions()  # the host facts as the run sees them (one thread)
+    with one_thread():
+        record = _new_record(run, settings.profile)  # its host facts as the run sees them
+        try:
             dataset = run.walk(settings)
             record["config"] = run.record_config(settings, dataset.sha256)
             record.update(run.execute(settings, dataset))
-        record["status"] = "ok"
-    except Exception:  # one failed run must not stop the sweep
-        record["status"] = "failed"
-        record["error"] = traceback.format_exc()
+            record["status"] = "ok"
+        except Exception:  # one failed run must not stop the sweep
+            record["status"] = "failed"
+            record["error"] = traceback.format_exc()
     record["seconds"] = round(time.perf_counter() - start, 3)
     return _write_record(record, folder)
 

@@ -38,6 +38,9 @@ class AblationRecords(Mapping[Key, dict[str, Any]]):
     missing: list[str]
     """The run ids of the grid that have no record yet."""
 
+    seeds: dict[str, list[int]]
+    """The seeds each study of the grid runs."""
+
     @classmethod
     def load(cls, settings: Settings) -> AblationRecords:
         """Read every record of ``settings``' grid from its folder (``results/ablations/``)."""
@@ -51,7 +54,11 @@ class AblationRecords(Mapping[Key, dict[str, Any]]):
                 )
             else:
                 missing.append(run.run_id)
-        return cls(settings, found, missing)
+        seeds = {
+            study: sorted({run.seed for run in ablation_runs(settings, [study])})
+            for study in settings.ablation.studies
+        }
+        return cls(settings, found, missing, seeds)
 
     def __getitem__(self, key: Key) -> dict[str, Any]:
         return self.records[key]
@@ -61,14 +68,6 @@ class AblationRecords(Mapping[Key, dict[str, Any]]):
 
     def __len__(self) -> int:
         return len(self.records)
-
-    @property
-    def seeds(self) -> dict[str, list[int]]:
-        """The seeds each study of the grid runs."""
-        return {
-            study: sorted({run.seed for run in ablation_runs(self.settings, [study])})
-            for study in self.settings.ablation.studies
-        }
 
     def cell(
         self, study: str, value: object, maze: str, keys: tuple[str, ...] | None = None

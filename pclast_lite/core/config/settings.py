@@ -132,11 +132,6 @@ class Settings:
         return replace(self.planning_train, seed=seed)
 
 
-def _paper() -> Settings:
-    """The paper's protocol: every stage's defaults."""
-    return Settings()
-
-
 def _quick() -> Settings:
     """Small sizes for tests; every other setting is the paper's.
 
@@ -199,8 +194,9 @@ def _quick_studies() -> dict[str, AblationConfig | ExoConfig | ArmConfig]:
     }
 
 
-_BUILDERS: dict[str, Callable[[], Settings]] = {DEFAULT_PROFILE: _paper, "quick": _quick}
-"""The profiles, each built by typed ``dataclasses.replace`` calls on the paper's settings."""
+_BUILDERS: dict[str, Callable[[], Settings]] = {DEFAULT_PROFILE: Settings, "quick": _quick}
+"""The profiles: the paper's is every stage's defaults; the others are typed
+``dataclasses.replace`` calls on it."""
 
 PROFILES = tuple(_BUILDERS)
 """The accepted values of ``PCLAST_PROFILE``."""
