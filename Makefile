@@ -7,7 +7,7 @@ $(VENV)/.installed: environment.txt requirements-ray.txt pyproject.toml
 	$(PY) -m pip install -r environment.txt -r requirements-ray.txt
 	touch $@
 
-.PHONY: setup reproduce test lint bench lab
+.PHONY: setup reproduce test lint bench lab docs explorers-check
 setup: $(VENV)/.installed
 
 reproduce: setup  ## run every notebook top to bottom in the full profile, in place
@@ -29,3 +29,13 @@ bench: setup  ## the environment, CQL, thread, exogenous-noise and arm micro-ben
 
 lab: setup
 	$(VENV)/bin/jupyter lab notebooks/
+
+explorers-check: setup  ## the explorers in JupyterLab in a headless Chromium, screenshots in figures/browser/
+	if ! command -v chromedriver > /dev/null; then \
+		$$([ "$$(id -u)" = 0 ] || echo sudo) apt-get install -y chromium chromium-driver; \
+	fi
+	$(PY) -m pip install -r requirements-browser.txt
+	PCLAST_BROWSER_CHECK=1 $(VENV)/bin/pytest -v -p no:cacheprovider tests/browser
+
+docs: setup  ## README.md and docs/*.md rendered from docs/templates/ with the numbers in results/
+	$(PY) -m pclast_lite docs

@@ -7,8 +7,8 @@ backend so that figures appear as the same outputs the committed notebooks hold.
 With pytest-xdist (the README's test command runs ``-n 2 --dist loadscope``) each notebook is
 one scope, so that its cells run in order in one kernel on one worker. Before the workers
 start, the controller trains what several notebooks and tests share (the quick models of
-notebooks 01-03, the full-profile Hallway model of the planning notebooks and its refitted
-networks) with every core, so that no worker waits for another's training.
+notebooks 01-03 and the quick refits of the planning notebooks, fitted on the shipped
+full-profile Hallway model) with every core, so that no worker waits for another's training.
 """
 
 import os

@@ -2,7 +2,8 @@
 
 Each command is one module's ``main``, imported only when it is chosen, so that ``--help``
 answers at once: ``table1`` (the Table 1 baselines sweep), ``ablations`` (the ablation sweep),
-``reproduce`` (run every notebook in the full profile) and ``bench`` (the micro-benchmarks).
+``reproduce`` (run every notebook in the full profile), ``bench`` (the micro-benchmarks) and
+``pretrained`` (the shipped models: list, pack, verify).
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "ablations": ("pclast_lite.experiments.ablations", "the ablation sweep: run or status"),
     "reproduce": ("pclast_lite.reproduce", "run the notebooks top to bottom and stamp them"),
     "bench": ("pclast_lite.bench", "the environment, CQL, thread, exo and arm benchmarks"),
+    "pretrained": ("pclast_lite.pretrained", "the shipped models: list, pack or verify"),
+    "docs": ("pclast_lite.docs", "render README.md and docs/*.md from templates and results"),
 }
 """Command name -> (module whose ``main(argv, prog)`` runs it, one-line description)."""
 

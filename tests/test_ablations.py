@@ -206,6 +206,12 @@ def test_a_run_is_repeatable(tmp_cache, tmp_path):
     same["fit_last"].pop("seconds")
     again["fit_last"].pop("seconds")
     assert same == again and first["config"] == second["config"]
+    # Each record names the checkpoints it used: trained by the first run, cached for the second.
+    assert {c["file"].split("/")[0] for c in first["checkpoints"]} == {"models", "refined", "maps"}
+    assert {c["source"] for c in first["checkpoints"]} == {"built"}
+    assert {c["source"] for c in second["checkpoints"]} == {"cache"}
+    digests = [(c["file"], c["weights_sha256"]) for c in first["checkpoints"]]
+    assert digests == [(c["file"], c["weights_sha256"]) for c in second["checkpoints"]]
 
 
 def test_cli_status(tmp_path, monkeypatch, capsys):

@@ -28,7 +28,13 @@ LAYERS = {
 """Each package's layer, bottom up: a module imports only its own package and lower layers;
 planning and baselines share a layer and know nothing of each other."""
 
-TOOLS = {"pclast_lite.__main__", "pclast_lite.bench", "pclast_lite.reproduce"}
+TOOLS = {
+    "pclast_lite.__main__",
+    "pclast_lite.bench",
+    "pclast_lite.docs",
+    "pclast_lite.pretrained",
+    "pclast_lite.reproduce",
+}
 """The command line and the commands the Makefile calls: they may import anything, and nothing
 imports them."""
 

@@ -1,3 +1,4 @@
+import json
 import os
 
 import nbformat
@@ -82,3 +83,37 @@ def test_help_is_fast_and_says_it_rewrites_the_notebooks():
     assert time.perf_counter() - start < 5.0  # no torch import before argparse
     assert "REWRITES the tracked notebook files" in out
     assert "default: full" in out and "default: 7200" in out
+
+
+def test_empty_cache_gives_each_notebook_a_new_cache_and_restores_the_callers(
+    tmp_path, monkeypatch
+):
+    monkeypatch.setenv("PCLAST_CACHE_DIR", str(tmp_path / "mine"))
+    for number in ("00", "01"):
+        _write_notebook(
+            tmp_path / f"{number}_tiny.ipynb",
+            ["import os; print(os.environ['PCLAST_CACHE_DIR'])"],
+        )
+    assert (
+        reproduce.main(["--profile", "quick", "--notebooks", str(tmp_path), "--empty-cache"]) == 0
+    )
+    caches = []
+    for number in ("00", "01"):
+        notebook = nbformat.read(tmp_path / f"{number}_tiny.ipynb", as_version=4)
+        caches.append(_stdout(notebook.cells[0]).strip())
+        assert notebook.metadata["pclast_lite"]["empty_cache"] is True
+    assert len(set(caches)) == 2 and str(tmp_path / "mine") not in caches
+    assert not any(os.path.exists(c) for c in caches)  # removed afterwards
+    assert os.environ["PCLAST_CACHE_DIR"] == str(tmp_path / "mine")
+
+
+def test_record_time_keeps_both_kinds_of_time(tmp_path):
+    path = tmp_path / "times.json"
+    reproduce.record_time("03", 61.04, True, {"cpu": "x"}, path)
+    reproduce.record_time("01", 1900.0, False, {"cpu": "y"}, path)
+    reproduce.record_time("03", 2000.0, False, {"cpu": "y"}, path)
+    times = json.loads(path.read_text())
+    assert list(times["notebooks"]) == ["01", "03"]
+    assert times["notebooks"]["03"] == {"shipped_seconds": 61.0, "retrain_seconds": 2000.0}
+    assert times["notebooks"]["01"] == {"shipped_seconds": None, "retrain_seconds": 1900.0}
+    assert times["versions"] == {"cpu": "y"}

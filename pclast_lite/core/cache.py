@@ -9,6 +9,14 @@ A checkpoint is one ``.pt`` file holding only tensors and a JSON string, read wi
 SHA-256 of the weights and a SHA-256 of the whole record, so that edited weights, an edited loss
 log or an edited configuration are all refused. :func:`load_or_build` caches anything expensive
 under such a file and lets concurrent processes build it once.
+
+Shipped checkpoints: the repository carries the full-profile models the lessons use under
+``pclast_lite/weights/`` (:func:`shipped_dir`), named exactly as in the cache. Where one
+matches the requested checkpoint's name (its kind, name and configuration key) and its record
+matches the request, :func:`load_or_build` loads it instead of the cache; ``PCLAST_PRETRAINED=off``
+turns this off, so that everything is trained (or read from the cache) again. The shipped files
+are validated like any other (a damaged one is an error, never skipped or replaced); the
+``pclast_lite.pretrained`` tool packs and verifies them.
 """
 
 from __future__ import annotations
@@ -19,6 +27,7 @@ import json
 import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -41,6 +50,70 @@ def checkpoint_path(kind: str, name: str, key: Any, root: Path | None = None) ->
     """The checkpoint of ``kind`` named ``name`` and keyed by the JSON value ``key`` (its
     configuration): ``<cache>/<kind>/<name>-<first 16 hex digits of key's SHA-256>.pt``."""
     return (root or cache_dir()) / kind / f"{name}-{json_sha256(key)[:16]}.pt"
+
+
+def shipped_dir() -> Path:
+    """The folder of the shipped checkpoints: ``pclast_lite/weights/<kind>/<file>``."""
+    return Path(__file__).resolve().parents[1] / "weights"
+
+
+PRETRAINED_SWITCH = "PCLAST_PRETRAINED"
+"""The environment variable that turns the shipped checkpoints off (``off``) or on (``on``, the
+default when it is unset or empty)."""
+
+
+def pretrained_enabled() -> bool:
+    """Whether :func:`load_or_build` may load a shipped checkpoint (``PCLAST_PRETRAINED``)."""
+    value = os.environ.get(PRETRAINED_SWITCH, "").strip().lower() or "on"
+    if value not in ("on", "off"):
+        raise ValueError(f"{PRETRAINED_SWITCH} must be 'on' or 'off'; got {value!r}")
+    return value == "on"
+
+
+def shipped_path(path: Path) -> Path:
+    """Where the shipped counterpart of the cache file ``path`` would be (it may not exist)."""
+    return shipped_dir() / path.parent.name / path.name
+
+
+_TRACE: ContextVar[list[tuple[Path, str]] | None] = ContextVar("pclast_trace", default=None)
+_BYPASS: ContextVar[frozenset[str]] = ContextVar("pclast_bypass", default=frozenset())
+
+
+@contextmanager
+def trace_checkpoints(bypass: frozenset[str] = frozenset()) -> Iterator[list[tuple[Path, str]]]:
+    """Within the block, list every checkpoint :func:`load_or_build` returns, as ``(cache path,
+    how)`` with ``how`` one of ``shipped``, ``cache`` and ``built``; shipped files whose names are
+    in ``bypass`` are not used (the tool that verifies them rebuilds each in turn)."""
+    found: list[tuple[Path, str]] = []
+    trace_token, bypass_token = _TRACE.set(found), _BYPASS.set(bypass)
+    try:
+        yield found
+    finally:
+        _TRACE.reset(trace_token)
+        _BYPASS.reset(bypass_token)
+
+
+def describe_checkpoints(found: list[tuple[Path, str]]) -> list[dict[str, str]]:
+    """What :func:`trace_checkpoints` saw, for a record: each checkpoint once, as its file
+    (``<kind>/<name>``), where it came from and the digest of the weights it holds."""
+    described: dict[str, dict[str, str]] = {}
+    for path, how in found:
+        used = shipped_path(path) if how == "shipped" else path
+        name = f"{path.parent.name}/{path.name}"
+        if name not in described:
+            meta = json.loads(torch.load(used, map_location="cpu", weights_only=True)["meta"])
+            described[name] = {
+                "file": name,
+                "source": how,
+                "weights_sha256": meta["weights_sha256"],
+            }
+    return list(described.values())
+
+
+def _note(path: Path, how: str) -> None:
+    found = _TRACE.get()
+    if found is not None:
+        found.append((path, how))
 
 
 def weights_sha256(state: State) -> str:
@@ -122,15 +195,25 @@ def exclusive(path: Path) -> Iterator[None]:
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def load_or_build(path: Path, load: Callable[[], T], build: Callable[[], T]) -> T:
-    """``load()`` the file at ``path`` if it exists, else ``build()`` it (which must save it).
+def load_or_build(path: Path, load: Callable[[Path], T], build: Callable[[], T]) -> T:
+    """The checkpoint of the cache path ``path``: ``load(shipped)`` if a shipped file of that
+    name exists (and ``PCLAST_PRETRAINED`` is not ``off``), else ``load(path)`` if it is cached,
+    else ``build()`` (which must save it at ``path``).
 
     Two processes that ask for the same missing file (two test workers, two sweep workers on a
     shared cache) build it once: the second waits for the first's lock and then loads.
     """
+    shipped = shipped_path(path)
+    if pretrained_enabled() and shipped.name not in _BYPASS.get() and shipped.is_file():
+        _note(path, "shipped")
+        return load(shipped)
     if path.exists():
-        return load()
+        _note(path, "cache")
+        return load(path)
     with exclusive(path):
         if path.exists():  # another process built it while this one waited
-            return load()
-        return build()
+            _note(path, "cache")
+            return load(path)
+        result = build()
+        _note(path, "built")
+        return result

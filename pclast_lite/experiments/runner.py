@@ -9,6 +9,9 @@ ones and writes one ``<run-id>.json`` record per run into the grid's folder:
   so an interrupted sweep continues where it stopped; a changed setting reruns the run.
 * **Failure isolation**: a run that raises writes a ``failed`` record with the traceback and the
   other runs go on; the next sweep retries it.
+* **Provenance**: a record carries the host facts (``versions``) and every checkpoint the run
+  used (``checkpoints``: its file, whether it was shipped, cached or trained, and the digest of
+  its weights), so two records that disagree can be traced to their models and hosts.
 * **Parallel**: joblib workers, each single-threaded. The ``Parallel`` call takes its backend from
   the caller's ``joblib.parallel_config``, so the same sweep runs on a Ray cluster unchanged
   (README, "Running the sweep on several machines").
@@ -27,6 +30,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from pclast_lite.core.cache import describe_checkpoints, trace_checkpoints
 from pclast_lite.core.config.settings import PROFILES, Settings
 from pclast_lite.core.device import one_thread, run_parallel
 from pclast_lite.core.io import json_sha256, write_json
@@ -182,7 +186,7 @@ def run_one(run: RunSpec, settings: Settings, folder: Path | None = None) -> dic
     """
     folder = run.folder(settings) if folder is None else folder
     start = time.perf_counter()
-    with one_thread():
+    with one_thread(), trace_checkpoints() as used:
         record = _new_record(run, settings.profile)  # its host facts as the run sees them
         try:
             dataset = run.walk(settings)
@@ -193,6 +197,7 @@ def run_one(run: RunSpec, settings: Settings, folder: Path | None = None) -> dic
             record["status"] = "failed"
             record["error"] = traceback.format_exc()
     record["seconds"] = round(time.perf_counter() - start, 3)
+    record["checkpoints"] = describe_checkpoints(used)
     return _write_record(record, folder)
 
 

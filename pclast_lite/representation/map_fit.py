@@ -45,7 +45,7 @@ from pclast_lite.envs.observation import position_to_index
 from pclast_lite.representation.losses import contrastive_loss
 from pclast_lite.representation.networks import PclastMap, PclastModel
 from pclast_lite.representation.refine import cached_network, pixel_latents
-from pclast_lite.representation.training import planning_model
+from pclast_lite.representation.training import frozen_model_key, planning_model
 
 # ---------------------------------------------------------------------------------------------
 # The objectives
@@ -213,10 +213,7 @@ def get_fitted_map(
     model = planning_model(maze, training_seed, settings, dataset)
     cfg = model.config
     expect = {
-        "maze": maze.to_dict(),
-        "dataset_sha256": dataset.sha256,
-        "model_config": cfg.to_dict(),
-        "train_config": settings.planning_train_for(training_seed).to_dict(),
+        **frozen_model_key(model, dataset, settings.planning_train_for(training_seed)),
         "map_fit": config.to_dict(),
     }
     path: Path = checkpoint_path("maps", maze.name, expect)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +40,7 @@ from pclast_lite.representation.networks import (
     PclastModel,
     RefinedNetworks,
 )
-from pclast_lite.representation.training import planning_model
+from pclast_lite.representation.training import frozen_model_key, planning_model
 
 SCHEMA_VERSION = 1
 """Version of the file layout of networks fitted on a frozen φ (here and in
@@ -170,13 +170,13 @@ def cached_network(
     Returns the network, its training log and the seconds its fit took (as recorded).
     """
 
-    def load() -> tuple[torch.nn.Module, list[dict[str, float]], float]:
-        record, state = read_checkpoint(path, SCHEMA_VERSION, ("log", "seconds"), expect)
+    def load(found: Path) -> tuple[torch.nn.Module, list[dict[str, float]], float]:
+        record, state = read_checkpoint(found, SCHEMA_VERSION, ("log", "seconds"), expect)
         try:
             empty.load_state_dict(state)
         except RuntimeError as error:
             raise ValueError(
-                f"{path}: the weights do not fit the recorded sizes: {error}"
+                f"{found}: the weights do not fit the recorded sizes: {error}"
             ) from error
         return empty.eval(), record["log"], float(record["seconds"])
 
@@ -254,13 +254,29 @@ def get_refined(
     expect_type("settings", settings, Settings)
     dataset = get_dataset(maze, settings.planning_data) if dataset is None else dataset
     model = planning_model(maze, training_seed, settings, dataset)
-    base = {
-        "maze": maze.to_dict(),
-        "dataset_sha256": dataset.sha256,
-        "model_config": model.config.to_dict(),
-        "train_config": settings.planning_train_for(training_seed).to_dict(),
-    }
+    base = frozen_model_key(model, dataset, settings.planning_train_for(training_seed))
     return model, _cached_refits(maze, model, dataset, base, settings.refine)
+
+
+def forward_study_variants(settings: Settings) -> dict[str, RefineConfig]:
+    """Notebook 04's refits of δ by label: ``settings.refine`` at each of the study's lengths
+    (the default marked), then three designs at its ``design_steps``: the Gaussian likelihood,
+    a direct mean instead of a residual, and a two-step rollout loss."""
+    expect_type("settings", settings, Settings)
+    base, study = settings.refine, settings.forward_study
+    variants = {
+        f"{n} steps" + (" (default)" if n == base.forward_steps else ""): replace(
+            base, forward_steps=n
+        )
+        for n in study.lengths
+    }
+    designed = replace(base, forward_steps=study.design_steps)
+    variants |= {
+        "Gaussian likelihood": replace(designed, forward_loss="nll"),
+        "direct mean": replace(designed, forward_residual=False),
+        "two-step rollout loss": replace(designed, forward_horizon=2),
+    }
+    return variants
 
 
 # ---------------------------------------------------------------------------------------------

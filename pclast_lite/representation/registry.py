@@ -156,8 +156,8 @@ def get_representation(
     }
     path = checkpoint_path("representations", name, settings, root)
 
-    def load() -> Representation:
-        record, state = read_checkpoint(path, SCHEMA_VERSION, ("log", "seconds"), settings)
+    def load(found: Path) -> Representation:
+        record, state = read_checkpoint(found, SCHEMA_VERSION, ("log", "seconds"), settings)
         encoder = CompactEncoder(ModelConfig().latent_dim).to(DEVICE)
         encoder.load_state_dict(state)
         return Representation(name, encoder.eval(), log=record["log"], seconds=record["seconds"])

@@ -29,7 +29,13 @@ from typing import Any
 import numpy as np
 import torch
 
-from pclast_lite.core.cache import checkpoint_path, load_or_build, read_checkpoint, write_checkpoint
+from pclast_lite.core.cache import (
+    checkpoint_path,
+    load_or_build,
+    read_checkpoint,
+    weights_sha256,
+    write_checkpoint,
+)
 from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.representation import DataConfig, ModelConfig, TrainConfig
 from pclast_lite.core.config.settings import DEFAULT_PROFILE, Settings
@@ -246,7 +252,7 @@ def get_trained(
         save_model(result, path, {k: v for k, v in expect.items() if k != "model_config"})
         return result
 
-    return load_or_build(path, lambda: load_model(path, expect), build)
+    return load_or_build(path, lambda found: load_model(found, expect), build)
 
 
 def planning_model(
@@ -265,6 +271,21 @@ def planning_model(
     train_config = settings.planning_train_for(training_seed)
     result = get_model(maze, settings.model, train_config, settings.planning_data, dataset=dataset)
     return result.model
+
+
+def frozen_model_key(
+    model: PclastModel, dataset: TransitionDataset, train_config: TrainConfig
+) -> dict[str, Any]:
+    """The cache key of anything fitted on ``model``'s frozen φ (refitted δ and f₁, maps): the
+    model's walk and configs, and the digest of its weights, so that a network fitted on the
+    shipped (float16-rounded) model is never reused for a retrained one, or the other way."""
+    return {
+        "maze": dataset.maze.to_dict(),
+        "dataset_sha256": dataset.sha256,
+        "model_config": model.config.to_dict(),
+        "train_config": train_config.to_dict(),
+        "model_weights_sha256": weights_sha256(model.state_dict()),
+    }
 
 
 def arm_model(config: ArmConfig, dataset: ArmDataset, settings: Settings, seed: int) -> TrainResult:

@@ -135,8 +135,10 @@ class Settings:
 def _quick() -> Settings:
     """Small sizes for tests; every other setting is the paper's.
 
-    The planners' model (``planning_data``, ``planning_train``) stays the paper's: a 1000-step
-    model cannot plan (README, "Deviations"), so this profile trims mazes, seeds and pairs.
+    The planners' model (``planning_data``, ``planning_train``) and its refitted networks
+    (``refine``) stay the paper's: a 1000-step model cannot plan (README, "Deviations"), and both
+    are shipped (:mod:`pclast_lite.pretrained`), so this profile trims mazes, seeds and pairs and
+    loads them instead of training.
     """
     paper = Settings()
     return replace(
@@ -148,9 +150,9 @@ def _quick() -> Settings:
         ppo=PPOConfig(image_steps=4096, representation_steps=4096, curve_points=2),
         cql=CQLConfig(gradient_steps=200, curve_points=2),
         rig=RIGConfig(env_steps=1500, learning_starts=500, vae_steps=200, curve_points=2),
-        refine=RefineConfig(forward_steps=3000, inverse_steps=3000),
         map_fit=MapFitConfig(steps=200),
-        forward_study=ForwardStudyConfig(lengths=(500, 1000, 3000), design_steps=500),
+        # The ladder ends at the paper's refit, the shipped one (nothing to train).
+        forward_study=ForwardStudyConfig(lengths=(500, 1000, 20_000), design_steps=500),
         **_quick_studies(),
     )
 
