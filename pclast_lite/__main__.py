@@ -2,8 +2,9 @@
 
 Each command is one module's ``main``, imported only when it is chosen, so that ``--help``
 answers at once: ``table1`` (the Table 1 baselines sweep), ``ablations`` (the ablation sweep),
-``reproduce`` (run every notebook in the full profile), ``bench`` (the micro-benchmarks) and
-``pretrained`` (the shipped models: list, pack, verify).
+``reproduce`` (run every notebook in the full profile), ``bench`` (the micro-benchmarks),
+``pretrained`` (the shipped models: list, pack, verify), ``docs`` (render the README and
+docs) and ``testtime`` (time the test command on a clean clone).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("pclast_lite.bench", "the environment, CQL, thread, exo and arm benchmarks"),
     "pretrained": ("pclast_lite.pretrained", "the shipped models: list, pack or verify"),
     "docs": ("pclast_lite.docs", "render README.md and docs/*.md from templates and results"),
+    "testtime": ("pclast_lite.testtime", "time the test command on a clean clone, as CI runs it"),
 }
 """Command name -> (module whose ``main(argv, prog)`` runs it, one-line description)."""
 

@@ -501,6 +501,68 @@ def pretrained(context: Context) -> str:
     return _table(header, rows)
 
 
+@block
+def test_command(context: Context) -> str:
+    """The timed runs of the test command on clean clones (``results/test_command.json``)."""
+    path = context.root / "results" / "test_command.json"
+    runs = json.loads(path.read_text(encoding="utf-8"))["runs"] if path.is_file() else []
+    if not runs:
+        return "No run of the test command has been timed with `testtime` yet."
+    rows = [
+        [
+            run["date"][:10],
+            f"`{run['commit'][:8]}`",
+            "beside a busy process" if run["busy"] else "alone",
+            "passed" if run["status"] == 0 else f"failed ({run['failures'] + run['errors']:.0f})",
+            f"{run['wall_seconds'] / 60:.1f}",
+            f"{run['pytest_seconds'] / 60:.1f} ({run['tests']:.0f} tests)",
+            f"{run['peak_rss_mb'] / 1024:.1f}",
+        ]
+        for run in runs[-6:]
+    ]
+    header = ["date", "commit", "machine", "result", "minutes in all", "pytest minutes", "peak GB"]
+    return _table(header, rows)
+
+
+@block
+def test_minutes(context: Context) -> str:
+    """The last timed clean-clone run of the test command that passed alone, in minutes."""
+    path = context.root / "results" / "test_command.json"
+    runs = json.loads(path.read_text(encoding="utf-8"))["runs"] if path.is_file() else []
+    passed = [run for run in runs if run["status"] == 0 and not run["busy"]]
+    if not passed:
+        return "not yet timed"
+    return f"{passed[-1]['wall_seconds'] / 60:.0f} minutes"
+
+
+@block
+def record_checks(context: Context) -> str:
+    """The committed records checked by training them again (``results/record_checks.json``)."""
+    path = context.root / "results" / "record_checks.json"
+    if not path.is_file():
+        return "No committed record has been checked this way yet."
+    rows = []
+    for run_id, check in json.loads(path.read_text(encoding="utf-8"))["checks"].items():
+        changed = ", ".join(
+            f"{key} {format_value(then, '.4g')} → {format_value(now, '.4g')}"
+            for key, (then, now) in check["changed_metrics"].items()
+            if key in ("success_rate", "spl", "probe_rmse_px")
+        )
+        verdict = (
+            "reproduced" if check["metrics_identical"] else f"differs ({changed or 'metrics'})"
+        )
+        host = check["versions"]
+        rows.append(
+            [
+                f"`{run_id}`",
+                verdict,
+                f"{host['cpu']} ({host['cpu_capability']})",
+                check["date"][:10],
+            ]
+        )
+    return _table(["record", "trained again here", "host of the check", "date"], rows)
+
+
 # Table 1 (notebooks 05, 06 and 08, the sweep's records).
 
 

@@ -19,14 +19,11 @@ examples:
 from __future__ import annotations
 
 import argparse
-import contextlib
 import hashlib
 import json
-import os
 import subprocess
 import sys
-import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -269,27 +266,6 @@ def ship_file(cache_file: Path) -> Path:
     return write_checkpoint(shipped_path(cache_file), body, half_state(state))
 
 
-@contextlib.contextmanager
-def _scratch_cache() -> Iterator[Path]:
-    """A temporary ``PCLAST_CACHE_DIR`` that shares the real cache's datasets (they are not
-    what is verified, and collecting a walk again costs minutes)."""
-    from pclast_lite.core.cache import cache_dir
-
-    datasets = cache_dir() / "datasets"
-    datasets.mkdir(parents=True, exist_ok=True)
-    previous = os.environ.get("PCLAST_CACHE_DIR")
-    with tempfile.TemporaryDirectory(prefix="pclast-verify-") as folder:
-        (Path(folder) / "datasets").symlink_to(datasets.resolve(), target_is_directory=True)
-        os.environ["PCLAST_CACHE_DIR"] = folder
-        try:
-            yield Path(folder)
-        finally:
-            if previous is None:
-                os.environ.pop("PCLAST_CACHE_DIR", None)
-            else:
-                os.environ["PCLAST_CACHE_DIR"] = previous
-
-
 def pack(chosen: list[Artifact], manifest: Path | None = None) -> dict[str, Any]:
     """Build each artifact (from the cache where it is there), ship its new files and record it.
 
@@ -354,7 +330,7 @@ def verify(chosen: list[Artifact], manifest: Path | None = None) -> list[dict[st
     Returns one row per file: whether the weights match bit for bit, the last logged metrics of
     both trainings, and the host facts in which this host differs from the one that packed it.
     """
-    from pclast_lite.core.cache import shipped_dir, trace_checkpoints
+    from pclast_lite.core.cache import scratch_cache, shipped_dir, trace_checkpoints
     from pclast_lite.core.outputs import versions
 
     record = read_manifest(manifest)
@@ -363,7 +339,7 @@ def verify(chosen: list[Artifact], manifest: Path | None = None) -> list[dict[st
         if artifact.name not in record["artifacts"]:
             raise ValueError(f"{artifact.name!r} is not shipped; `pack` it first")
         files = set(record["artifacts"][artifact.name]["files"])
-        with _scratch_cache(), trace_checkpoints(frozenset(Path(f).name for f in files)) as found:
+        with scratch_cache(), trace_checkpoints(frozenset(Path(f).name for f in files)) as found:
             artifact.build()
             rebuilt = {
                 str(Path(cache.parent.name) / cache.name): _raw(cache)

@@ -9,7 +9,10 @@ from pclast_lite.core.config.settings import Settings
 from pclast_lite.experiments.ablations import ablation_runs
 from pclast_lite.reporting.ablation_tables import (
     AblationRecords,
+    best_value,
     clearly_above,
+    falls_only_at_the_end,
+    inverted_u,
     keyed,
     normalised_by_best,
     seeds_text,
@@ -55,6 +58,34 @@ def test_fig8_normalises_each_maze_and_seed_by_its_best_value():
     cells = {(k, "hallway"): table.cell("kmax", k, "hallway") for k in (1, 10)}
     normalised = normalised_by_best(cells, [1, 10], ["hallway"])
     np.testing.assert_allclose(normalised, [[10 / 60, 1.0], [30 / 70, 1.0]])
+
+
+def test_by_seed_is_a_seed_by_value_matrix():
+    np.testing.assert_array_equal(
+        _synthetic().by_seed("kmax", [1, 10], "hallway", "success_rate"), [[10, 60], [30, 70]]
+    )
+
+
+def _curve(*rates_and_errors):
+    return {
+        (value, "hallway"): {"success_rate": rate, "success_se": se}
+        for value, (rate, se) in zip((1, 3, 10), rates_and_errors, strict=True)
+    }
+
+
+@pytest.mark.parametrize(
+    ("cells", "best", "u", "falls"),
+    [
+        (_curve((20, 2), (80, 2), (30, 2)), 3, True, False),  # Fig. 8's inverted U
+        (_curve((80, 2), (79, 2), (30, 2)), 1, False, True),  # flat, then a fall at the end
+        (_curve((20, 2), (24, 2), (22, 2)), 3, False, False),  # flat: no gap beyond 2 s.e.
+        (_curve((20, 2), (30, 2), (60, 2)), 10, False, False),  # rising
+    ],
+)
+def test_the_kmax_shapes_follow_the_two_standard_error_rule(cells, best, u, falls):
+    assert best_value(cells, [1, 3, 10], "hallway") == best
+    assert inverted_u(cells, [1, 3, 10], "hallway") is u
+    assert falls_only_at_the_end(cells, [1, 3, 10], "hallway") is falls
 
 
 def test_compute_adds_the_records_seconds():

@@ -34,6 +34,7 @@ TOOLS = {
     "pclast_lite.docs",
     "pclast_lite.pretrained",
     "pclast_lite.reproduce",
+    "pclast_lite.testtime",
 }
 """The command line and the commands the Makefile calls: they may import anything, and nothing
 imports them."""

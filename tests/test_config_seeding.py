@@ -42,7 +42,11 @@ def test_current_profile_invalid(monkeypatch, value):
 def test_settings_for_profile(monkeypatch):
     assert PROFILES == ("full", "quick")
     full, quick = Settings.for_profile("full"), Settings.for_profile("quick")
-    assert full.data.num_transitions == 500_000 and quick.data.num_transitions == 100_000
+    # The models are the paper's in both profiles: quick loads the shipped ones.
+    assert full.data.num_transitions == 500_000 and (quick.data, quick.train) == (
+        full.data,
+        full.train,
+    )
     assert Settings.for_profile().profile == "quick"  # conftest
     monkeypatch.setenv("PCLAST_PROFILE", "full")
     assert Settings.for_profile() == full
@@ -57,6 +61,7 @@ def test_a_profile_changes_sizes_only():
     assert full.model == quick.model and full.planner == quick.planner
     assert full.abstraction == quick.abstraction
     assert (full.planning_data, full.planning_train) == (quick.planning_data, quick.planning_train)
+    assert (full.data, full.train) == (quick.data, quick.train)
     differ = {}
     for item in dataclasses.fields(Settings):
         if item.name != "profile":

@@ -175,3 +175,32 @@ def test_every_explorer_renders_headless(model):
         figure = explorer.figure()
         assert figure.axes and explorer.summary.value
         assert bytes(explorer.image.value).startswith(b"\x89PNG")  # what the widget shows
+
+
+def test_distractor_view_reads_each_state_with_and_without_the_distractors():
+    from pclast_lite.core.config.representation import ProbeConfig
+    from pclast_lite.data.exo import collect_exo
+    from pclast_lite.experiments.exo_study import fit_position_probes
+    from pclast_lite.reporting import exo_explorer
+    from pclast_lite.representation.encoders import CompactEncoder
+    from pclast_lite.representation.registry import Representation
+
+    exo = dataclasses.replace(pl.Settings.for_profile("quick").exo, walk_transitions=500)
+    walk = collect_exo("hallway", "random", 500, exo, 0)
+    torch.manual_seed(0)
+    reps = {name: Representation(name, CompactEncoder(16, 16)) for name in ("acro", "curl")}
+    probe_config = ProbeConfig(steps=20)
+    probes = {name: fit_position_probes(rep, walk, probe_config) for name, rep in reps.items()}
+    explorer = exo_explorer.distractor_explorer(reps, probes, walk)
+    assert explorer.values() == {"representation": "acro", "distractors": "on", "state": 0}
+    assert "over 100 held-out states" in explorer.summary.value
+    readings = exo_explorer.agent_readings(reps["curl"], probes["curl"], walk)
+    truth = walk.states[probes["curl"].test[7]]
+    error = 100 * np.linalg.norm(readings["off"][7] - truth)
+    summary = explorer.set(representation="curl", distractors="off", state=7)
+    assert summary.startswith(f"curl: reads the agent {error:.1f} px from the truth")
+    assert len(explorer.figure().axes) == 2
+    with pytest.raises(ValueError, match="distractors must be one of"):
+        explorer.draw(matplotlib.figure.Figure(), representation="acro", distractors="x", state=0)
+    with pytest.raises(ValueError, match="must be those of the representations"):
+        exo_explorer.distractor_explorer(reps, {"acro": probes["acro"]}, walk)

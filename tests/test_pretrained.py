@@ -167,3 +167,13 @@ def test_the_command_line_refuses_bad_usage(argv, message, capsys):
         pretrained.main(argv)
     assert exit_info.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_the_quick_profile_loads_the_shipped_model_of_every_preset(monkeypatch):
+    # The notebooks' models are the paper's in both profiles, so the tests never train them.
+    monkeypatch.delenv(cache.PRETRAINED_SWITCH, raising=False)
+    quick = pl.Settings.for_profile("quick")
+    with trace_checkpoints() as found:
+        for name in pl.PRESETS:
+            pl.get_model(name, quick.model, quick.train, quick.data)
+    assert [(path.parent.name, how) for path, how in found] == [("models", "shipped")] * 3

@@ -126,3 +126,77 @@ def test_planner_cells_need_results_of_the_same_pairs(tmp_output):
     record = {"config": {"eval": settings.eval.to_dict()}, "metrics": {"table": ours}}
     (folder / "05_planning.json").write_text(json.dumps(record))
     assert tables.planner_cells(settings) is None
+
+
+def _curve_record(method, representation, reward, maze, seed, rates):
+    record = _record(method, representation, reward, maze, seed, rates[-1])
+    record["curve"] = {"steps": [1000 * (i + 1) for i in range(len(rates))], "success_rate": rates}
+    return record
+
+
+CURVE_RECORDS = (
+    [
+        _curve_record("ppo", "pclast", reward, maze, seed, [0.0, 10.0 * (seed + 1)])
+        for reward in ("dense", "sparse")
+        for maze in ("hallway", "arm")
+        for seed in (0, 1)
+    ]
+    + [_curve_record("cql", "acro", "sparse", maze, 0, [5.0, 6.0]) for maze in ("hallway", "arm")]
+    + [_curve_record("rig", "vae", "none", maze, 0, [1.0, 2.0]) for maze in ("hallway", "arm")]
+)
+
+
+def test_learning_curves_group_seeds_and_drop_a_fixed_reward_from_the_label():
+    from pclast_lite.reporting import table1_figures
+
+    dense = table1_figures.learning_curves(CURVE_RECORDS, "ppo", lambda run: run.reward == "dense")
+    assert set(dense) == {("PPO + PCLaSt", "hallway"), ("PPO + PCLaSt", "arm")}
+    assert len(dense["PPO + PCLaSt", "hallway"]) == 2
+    every = table1_figures.learning_curves(CURVE_RECORDS, "ppo")
+    assert ("PPO + PCLaSt (sparse)", "arm") in every and len(every) == 4
+
+
+def test_every_curve_panel_has_its_own_legend_and_names_its_reward():
+    import matplotlib.pyplot as plt
+
+    from pclast_lite.reporting import table1_figures
+
+    for make in (table1_figures.ppo_curves_figure, table1_figures.offline_and_rig_curves_figure):
+        fig = make(CURVE_RECORDS, ["hallway", "arm"])
+        for ax in fig.axes:
+            labels = [text.get_text() for text in ax.get_legend().get_texts()]
+            assert labels and not any("(dense)" in label for label in labels), labels
+        plt.close(fig)
+    fig = table1_figures.ppo_curves_figure(CURVE_RECORDS, ["hallway", "arm"])
+    assert [ax.get_title() for ax in fig.axes[2:]] == [
+        "hallway, sparse reward",
+        "arm (Sawyer-Reach), sparse reward",
+    ]
+    plt.close(fig)
+
+
+def test_table1_figure_marks_a_zero_cell_and_has_one_legend():
+    import matplotlib.pyplot as plt
+
+    from pclast_lite.reporting import table1_figures
+
+    rows = ["PPO (dense)", "RIG + PCLaSt"]
+    table = {("PPO (dense)", "hallway"): (0.0, 0.0), ("RIG + PCLaSt", "hallway"): (48.0, 2.0)}
+    fig = table1_figures.table1_figure(table, rows, ["hallway"])
+    ticks = [line for line in fig.axes[0].get_lines() if line.get_gid() == "bar-ends"]
+    assert len(ticks) == 1 and list(ticks[0].get_xdata()) == [0.0, 48.0]
+    assert len(fig.legends) == 1
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["ours (± s.e.)", "paper (± s.e.)"]
+    plt.close(fig)
+
+
+def test_grid_means_average_each_key_over_the_seeds():
+    grid = {
+        ("hallway", seed): {"2-level + PCLaSt": ([], {"success_rate": rate, "spl": rate / 100})}
+        for seed, rate in ((0, 80.0), (1, 90.0))
+    }
+    means = tables.grid_means(grid, ["2-level + PCLaSt"], ["hallway"], [0, 1], ["success_rate"])
+    mean, se = means["2-level + PCLaSt", "hallway"]["success_rate"]
+    assert (mean, se) == (85.0, pytest.approx(5.0)) and list(means[next(iter(means))]) == [
+        "success_rate"
+    ]

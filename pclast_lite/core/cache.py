@@ -25,6 +25,7 @@ import fcntl
 import hashlib
 import json
 import os
+import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -68,6 +69,30 @@ def pretrained_enabled() -> bool:
     if value not in ("on", "off"):
         raise ValueError(f"{PRETRAINED_SWITCH} must be 'on' or 'off'; got {value!r}")
     return value == "on"
+
+
+@contextmanager
+def scratch_cache(pretrained: bool = True) -> Iterator[Path]:
+    """Within the block, an empty temporary cache (``PCLAST_CACHE_DIR``) that shares the real
+    cache's datasets (walks are inputs, not what a check retrains, and collecting one again costs
+    minutes); ``pretrained=False`` also turns the shipped checkpoints off, so that every model is
+    trained again. Both variables are restored afterwards."""
+    datasets = cache_dir() / "datasets"
+    datasets.mkdir(parents=True, exist_ok=True)
+    saved = {name: os.environ.get(name) for name in ("PCLAST_CACHE_DIR", PRETRAINED_SWITCH)}
+    with tempfile.TemporaryDirectory(prefix="pclast-scratch-") as folder:
+        (Path(folder) / "datasets").symlink_to(datasets.resolve(), target_is_directory=True)
+        os.environ["PCLAST_CACHE_DIR"] = folder
+        if not pretrained:
+            os.environ[PRETRAINED_SWITCH] = "off"
+        try:
+            yield Path(folder)
+        finally:
+            for name, value in saved.items():
+                if value is None:
+                    os.environ.pop(name, None)
+                else:
+                    os.environ[name] = value
 
 
 def shipped_path(path: Path) -> Path:

@@ -40,6 +40,13 @@ from pclast_lite.envs.observation import (
 POLICY = "uniform random actions in [-0.2, 0.2]^2, one walk from a uniform free start"
 
 
+def _walk_array(name: str, value: Any) -> np.ndarray:
+    array = np.asarray(value)
+    if array.ndim != 2 or array.shape[1] != 2 or array.dtype.kind != "f":
+        raise ValueError(f"{name} must be a float array (n, 2); got {type(value).__name__}")
+    return array
+
+
 @dataclass(frozen=True, eq=False)
 class TransitionDataset:
     """A random walk in a maze: ``states`` ``(n + 1, 2)`` and ``actions`` ``(n, 2)``."""
@@ -55,6 +62,18 @@ class TransitionDataset:
 
     seed: int
     """Seed the walk was drawn with."""
+
+    def __post_init__(self) -> None:
+        expect_type("maze", self.maze, Maze)
+        states, actions = _walk_array("states", self.states), _walk_array("actions", self.actions)
+        if len(states) != len(actions) + 1:
+            raise ValueError(
+                f"a walk has one state more than actions; got {len(states)} states and "
+                f"{len(actions)} actions"
+            )
+        seed = self.seed
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ValueError(f"seed must be a non-negative int; got {seed!r}")
 
     def __len__(self) -> int:
         return len(self.actions)

@@ -19,7 +19,13 @@ GRID_SIZE = 100
 
 def position_to_pixel(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Map positions ``(n, 2)`` in ``[0, 1]^2`` to ``(rows, cols)`` pixel indices."""
-    pts = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+    try:
+        pts = np.asarray(positions, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"positions must be (n, 2) real numbers; got {positions!r}") from error
+    if pts.ndim == 0 or pts.shape[-1] != 2:
+        raise ValueError(f"positions must be (n, 2) real numbers; got shape {pts.shape}")
+    pts = pts.reshape(-1, 2)
     if not np.all(np.isfinite(pts)):
         raise ValueError("positions must be finite")
     cells = np.clip(np.floor(pts * GRID_SIZE).astype(np.int64), 0, GRID_SIZE - 1)

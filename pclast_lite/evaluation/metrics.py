@@ -50,7 +50,14 @@ def kmeans(
     """
     if isinstance(k, bool) or not isinstance(k, int) or k < 1:
         raise ValueError(f"k must be a positive int; got {k!r}")
-    features = np.asarray(features, dtype=np.float64)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be a non-negative int; got {seed!r}")
+    try:
+        features = np.asarray(features, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise ValueError(
+            f"features must be an (n, d) array of numbers; got {features!r}"
+        ) from error
     if features.ndim != 2 or len(features) < k:
         raise ValueError(f"features must be (n, d) with n >= k={k}; got {features.shape}")
     if not np.isfinite(features).all():

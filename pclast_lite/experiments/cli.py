@@ -1,5 +1,6 @@
-"""The command line a grid shares (``python -m pclast_lite table1 | ablations``): ``run`` or
-``status``, the profile, the workers and the grid's own filters, with usage errors that exit 2."""
+"""The command line a grid shares (``python -m pclast_lite table1 | ablations``): ``run``,
+``status`` or ``verify``, the profile, the workers and the grid's own filters, with usage errors
+that exit 2."""
 
 from __future__ import annotations
 
@@ -17,8 +18,8 @@ def grid_command(
     add_filters: Callable[[argparse.ArgumentParser], None],
     runs_of: Callable[[Settings, argparse.Namespace], list[RunSpec]],
 ) -> int:
-    """The command line of a grid: ``run`` or ``status``, ``--profile``, ``--jobs`` and the
-    grid's own filters (``add_filters``); ``runs_of`` builds the runs the arguments select.
+    """The command line of a grid: ``run``, ``status`` or ``verify``, ``--profile``, ``--jobs``
+    and the grid's own filters (``add_filters``); ``runs_of`` builds the runs the arguments select.
 
     A bad argument, or filters that select an invalid or empty grid, is a usage error: one line
     on stderr and exit code 2, never a traceback.
@@ -26,7 +27,12 @@ def grid_command(
     parser = argparse.ArgumentParser(
         prog=prog, description=description, formatter_class=argparse.ArgumentDefaultsHelpFormatter
     )
-    parser.add_argument("command", choices=("run", "status"), help="run the grid, or count it")
+    parser.add_argument(
+        "command",
+        choices=("run", "status", "verify"),
+        help="run the grid, count it, or train the selected runs again and compare each with "
+        "its committed record (narrow the grid with the filters: each run trains its model)",
+    )
     parser.add_argument(
         "--profile",
         choices=PROFILES,
@@ -35,6 +41,9 @@ def grid_command(
     )
     parser.add_argument("--jobs", type=int, default=1, help="parallel worker processes")
     add_filters(parser)
+    parser.add_argument(
+        "--ids", nargs="+", metavar="RUN_ID", help="only these runs (their record files' names)"
+    )
     args = parser.parse_args(argv)
     if args.jobs < 1:
         parser.error(f"--jobs must be at least 1; got {args.jobs}")
@@ -46,8 +55,23 @@ def grid_command(
         runs = runs_of(settings, args)
     except ValueError as error:
         parser.error(str(error))
+    if args.ids is not None:
+        unknown = sorted(set(args.ids) - {run.run_id for run in runs})
+        if unknown:
+            parser.error(f"--ids names runs the other filters do not select: {unknown}")
+        runs = [run for run in runs if run.run_id in args.ids]
     folder = runs[0].folder(settings)
     if args.command == "status":
         print_status(status(runs, folder), folder)
         return 0
+    if args.command == "verify":
+        from pclast_lite.experiments.verify import print_reports, save_reports, verify_runs
+
+        try:
+            reports = verify_runs(runs, settings)
+        except ValueError as error:  # a selected run has no valid committed record
+            parser.error(f"{error}; verify compares committed records: select runs that have one")
+        print_reports(reports)
+        print(f"written to {save_reports(reports, settings)}")
+        return 0 if all(report["metrics_identical"] for report in reports) else 1
     return run_and_report(runs, settings, folder, args.jobs)

@@ -1,8 +1,9 @@
 """The measurements of notebook 07: what each representation keeps of the exogenous noise, and
 what it is worth downstream (paper §4.6 and Fig. 7, on a maze).
 
-* :func:`probe_errors`: a probe fitted on frozen features to the agent's position and to the
-  first distractor's, each against chance (the error of predicting the mean position);
+* :func:`fit_position_probes` and :func:`position_errors` (both: :func:`probe_errors`): a probe
+  fitted on frozen features to the agent's position and to the first distractor's, each against
+  chance (the error of predicting the mean position);
 * :func:`cluster_fragmentation`: notebook 03's metric for k-means clusters of the features;
 * :class:`ExoEnvFactory`: the evaluation episodes' noisy environments, seeded in turn;
 * :func:`offline_rl`: goal-conditioned CQL (:mod:`pclast_lite.baselines.cql`, sparse reward,
@@ -13,6 +14,8 @@ what it is worth downstream (paper §4.6 and Fig. 7, on a maze).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -81,29 +84,66 @@ def _predict(probe: torch.nn.Module, features: np.ndarray) -> np.ndarray:
     return probe(torch.as_tensor(features, dtype=torch.float32)).numpy()
 
 
-def probe_errors(
-    representation: Representation, dataset: ExoDataset, config: ProbeConfig
-) -> dict[str, float]:
-    """Probe RMSE (px) of the agent's and the first distractor's position, and chance for each.
+@dataclass(frozen=True)
+class PositionProbes:
+    """Probes fitted on a representation's frozen features to the agent's position and (with
+    distractors) the first distractor's, and the walk states they were fitted and scored on."""
 
-    Chance is the RMSE of always answering the mean position of the fitting states. The probe
-    is fitted on :data:`PROBE_FIT` states of the walk and scored on :data:`PROBE_TEST` others.
-    """
-    fit, test = _split(len(dataset.states), config.seed)
-    features = representation.features(dataset.observation_index(np.concatenate([fit, test])))
-    f_fit, f_test = features[: len(fit)], features[len(fit) :]
+    probes: dict[str, torch.nn.Module]
+    """``agent`` and, if the walk has distractors, ``distractor``."""
+
+    fit: np.ndarray
+    """Indices of the walk states the probes were fitted on."""
+
+    test: np.ndarray
+    """Indices of the held-out states they are scored on."""
+
+    test_features: np.ndarray = field(repr=False)
+    """The representation's features ``(len(test), d)`` of the held-out states."""
+
+    def predict(self, target: str, features: np.ndarray) -> np.ndarray:
+        """Positions ``(n, 2)`` that the ``target`` probe reads from ``features`` ``(n, d)``."""
+        return _predict(self.probes[target], features)
+
+
+def _targets(dataset: ExoDataset) -> dict[str, np.ndarray]:
     targets = {"agent": dataset.states}
     if dataset.distractors:
         targets["distractor"] = dataset.exo_states[:, 0]
+    return targets
+
+
+def fit_position_probes(
+    representation: Representation, dataset: ExoDataset, config: ProbeConfig
+) -> PositionProbes:
+    """Fit :class:`PositionProbes` on :data:`PROBE_FIT` states of the walk, :data:`PROBE_TEST`
+    others held out."""
+    fit, test = _split(len(dataset.states), config.seed)
+    features = representation.features(dataset.observation_index(np.concatenate([fit, test])))
+    f_fit = features[: len(fit)]
+    probes = {name: fit_probe(f_fit, t[fit], config) for name, t in _targets(dataset).items()}
+    return PositionProbes(probes, fit, test, features[len(fit) :])
+
+
+def position_errors(fitted: PositionProbes, dataset: ExoDataset) -> dict[str, float]:
+    """Probe RMSE (px) of the agent's and the first distractor's position on the held-out
+    states, and chance for each: the RMSE of always answering the fitting states' mean."""
     out: dict[str, float] = {}
-    for name, target in targets.items():
-        probe = fit_probe(f_fit, target[fit], config)
-        out[f"{name}_px"] = probe_rmse(_predict(probe, f_test), target[test])
-        mean = np.broadcast_to(target[fit].mean(axis=0), (len(test), 2))
-        out[f"{name}_chance_px"] = probe_rmse(mean, target[test])
+    for name, target in _targets(dataset).items():
+        reading = fitted.predict(name, fitted.test_features)
+        out[f"{name}_px"] = probe_rmse(reading, target[fitted.test])
+        mean = np.broadcast_to(target[fitted.fit].mean(axis=0), (len(fitted.test), 2))
+        out[f"{name}_chance_px"] = probe_rmse(mean, target[fitted.test])
     if dataset.distractors:
         out["distractor_share_of_chance"] = out["distractor_px"] / out["distractor_chance_px"]
     return out
+
+
+def probe_errors(
+    representation: Representation, dataset: ExoDataset, config: ProbeConfig
+) -> dict[str, float]:
+    """:func:`position_errors` of the probes :func:`fit_position_probes` fits."""
+    return position_errors(fit_position_probes(representation, dataset, config), dataset)
 
 
 def cluster_fragmentation(

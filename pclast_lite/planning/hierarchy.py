@@ -279,6 +279,8 @@ class Hierarchy:
 
 def mapped_walk(model: PclastModel, dataset: TransitionDataset) -> np.ndarray:
     """ψ(φ(x)) of every state of the walk ``(n + 1, map_dim)``: what the abstraction clusters."""
+    expect_type("model", model, PclastModel)
+    expect_type("dataset", dataset, TransitionDataset)
     return model.map_latents(model.encode_positions(dataset.states))
 
 

@@ -58,7 +58,7 @@ def _check_arguments(
         raise ValueError(f"seed must be a non-negative int; got {seed!r}")
     if cost not in COSTS:
         raise ValueError(f"cost must be one of {COSTS}; got {cost!r}")
-    if not isinstance(levels, int) or levels < 1:
+    if isinstance(levels, bool) or not isinstance(levels, int) or levels < 1:
         raise ValueError(f"levels must be a positive int (1 = low level only); got {levels!r}")
     if levels > 1 and hierarchy is None:
         raise ValueError(f"levels={levels} needs a hierarchy; pass one or use levels=1")
@@ -155,6 +155,8 @@ class Planner:
             self.step_parts["solve"] = time.perf_counter() - encoded
             self._plan = None
             return finish
+        # The finish rule's check counts as solving, so that "search" is the graph search alone.
+        searching = time.perf_counter()
         target = self._goal_mapped
         if self.levels > 1 and self.hierarchy is not None:
             target = self.hierarchy.waypoint(mapped, target, self.levels, self.config)
@@ -168,8 +170,8 @@ class Planner:
         solved = time.perf_counter()
         self.step_parts = {
             "encode": encoded - begin,
-            "search": searched - encoded,
-            "solve": solved - searched,
+            "search": searched - searching,
+            "solve": (solved - searched) + (searching - encoded),
         }
         # Receding horizon: shift the sequence by one step and repeat the last action.
         self._plan = torch.cat([plan[1:], plan[-1:]])

@@ -10,7 +10,7 @@ Table 1's rule (ahead by more than 2 combined standard errors).
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -83,6 +83,15 @@ class AblationRecords(Mapping[Key, dict[str, Any]]):
         out["success_by_seed"] = by_seed
         return out
 
+    def by_seed(self, study: str, values: Sequence[object], maze: str, metric: str) -> np.ndarray:
+        """``metric`` of ``study``'s records on ``maze``: a row per seed, a column per value."""
+        return np.array(
+            [
+                [self[study, str(value), maze, seed]["metrics"][metric] for value in values]
+                for seed in self.seeds[study]
+            ]
+        )
+
     def compute(self) -> dict[str, Any]:
         """The grid's own compute, from the records' seconds (one core per run): core-hours in
         all, per seed and per study, runs per study and minutes per run of each study."""
@@ -121,6 +130,30 @@ def normalised_by_best(
     curves = np.array([[cells[v, maze]["success_by_seed"] for v in values] for maze in mazes])
     curves = curves.transpose(0, 2, 1).reshape(-1, len(values))
     return curves / curves.max(axis=1, keepdims=True)
+
+
+Cells = Mapping[tuple[Any, str], dict[str, Any]]
+"""A study's cells by ``(value, maze)``, as :meth:`AblationRecords.cell` makes them."""
+
+
+def best_value(cells: Cells, values: Sequence[Any], maze: str) -> Any:
+    """The value of ``values`` whose cell on ``maze`` has the highest mean success rate."""
+    return max(values, key=lambda value: cells[value, maze]["success_rate"])
+
+
+def inverted_u(cells: Cells, values: Sequence[Any], maze: str) -> bool:
+    """Whether the best value is an inner one and clearly beats both ends (:func:`clearly_above`):
+    the shape the paper's Fig. 8 reports over K_max."""
+    best, ends = best_value(cells, values, maze), (values[0], values[-1])
+    return best not in ends and all(clearly_above(cells[best, maze], cells[e, maze]) for e in ends)
+
+
+def falls_only_at_the_end(cells: Cells, values: Sequence[Any], maze: str) -> bool:
+    """Whether the last value is clearly worse than the best while no value clearly beats the
+    first: flat, then a fall at the largest value."""
+    first, last = cells[values[0], maze], cells[values[-1], maze]
+    beats_first = any(clearly_above(cells[value, maze], first) for value in values)
+    return clearly_above(cells[best_value(cells, values, maze), maze], last) and not beats_first
 
 
 def keyed(rows: Mapping[tuple[Any, str], Any]) -> dict[str, Any]:

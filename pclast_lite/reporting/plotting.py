@@ -90,6 +90,7 @@ def show_paths(
         ax.plot(
             *np.asarray(positions).T, "-o", color=color, markersize=2.5, linewidth=1.4, label=label
         )
-    ax.plot(*start, "ks", markersize=7)
-    ax.plot(*goal, "k*", markersize=13)
+    # Labelled, so that a legend explains the markers as well as the paths.
+    ax.plot(*start, "ks", markersize=7, label="start")
+    ax.plot(*goal, "k*", markersize=13, label="goal (circle: the 0.03 success radius)")
     ax.add_patch(plt.Circle(tuple(goal), 0.03, fill=False, color="black", linewidth=0.8))

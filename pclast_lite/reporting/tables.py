@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 from pclast_lite.core.config.settings import Settings
@@ -60,6 +60,24 @@ def sweep_cells(records: Iterable[dict[str, Any]]) -> Table:
         run = Run(**record["run"])
         per_cell.setdefault((run.row, run.maze), []).append(record["metrics"]["success_rate"])
     return {key: mean_and_standard_error(values) for key, values in per_cell.items()}
+
+
+def grid_means(
+    grid: Mapping[tuple[str, int], Mapping[str, tuple[Any, Mapping[str, float]]]],
+    rows: Iterable[str],
+    mazes: Iterable[str],
+    seeds: Iterable[int],
+    keys: Iterable[str],
+) -> dict[tuple[str, str], dict[str, tuple[float, float]]]:
+    """Mean ± s.e. over ``seeds`` of every summary key of ``keys``, per (row, maze), of a
+    planner grid (:func:`pclast_lite.experiments.planner_rows.evaluate_grid`'s result)."""
+    seeds, keys = list(seeds), list(keys)
+    out = {}
+    for row in rows:
+        for maze in mazes:
+            runs = [grid[maze, seed][row][1] for seed in seeds]
+            out[row, maze] = {key: mean_and_standard_error([r[key] for r in runs]) for key in keys}
+    return out
 
 
 def planner_cells(settings: Settings) -> Table | None:

@@ -24,6 +24,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.representation import ModelConfig
 from pclast_lite.core.device import DEVICE, torch_threads
 from pclast_lite.envs.observation import GRID_SIZE, position_to_index, render_observations
@@ -148,6 +149,7 @@ class PclastModel(nn.Module):
     """
 
     def __init__(self, config: ModelConfig) -> None:
+        expect_type("config", config, ModelConfig)
         super().__init__()
         self.config = config
         if config.encoder == "mixer":

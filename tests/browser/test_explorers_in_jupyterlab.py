@@ -37,6 +37,7 @@ RUN_SECONDS = 900
 EXPLORERS = {
     "00_mazes_and_data.ipynb": "slider",
     "03_clustering_figures.ipynb": "slider",
+    "07_exogenous_noise.ipynb": "dropdown",
     "09_ablations.ipynb": "dropdown",
 }
 """Each explorer's notebook and the kind of control the test moves."""

@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 
+from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.baselines import CQLConfig, PPOConfig, RIGConfig
 from pclast_lite.core.config.planning import (
     AbstractionConfig,
@@ -114,6 +115,13 @@ class Settings:
     arm: ArmConfig = field(default_factory=ArmConfig)
     """Notebook 08's planar arm."""
 
+    def __post_init__(self) -> None:
+        if self.profile not in PROFILES:
+            raise ValueError(f"profile must be one of {PROFILES}; got {self.profile!r}")
+        for item in fields(self):
+            if item.default_factory is not MISSING:  # each stage's field: its configuration class
+                expect_type(item.name, getattr(self, item.name), item.default_factory)
+
     @classmethod
     def for_profile(cls, profile: str | None = None) -> Settings:
         """The settings of ``profile`` (default: the ``PCLAST_PROFILE`` environment variable)."""
@@ -135,16 +143,16 @@ class Settings:
 def _quick() -> Settings:
     """Small sizes for tests; every other setting is the paper's.
 
-    The planners' model (``planning_data``, ``planning_train``) and its refitted networks
-    (``refine``) stay the paper's: a 1000-step model cannot plan (README, "Deviations"), and both
-    are shipped (:mod:`pclast_lite.pretrained`), so this profile trims mazes, seeds and pairs and
-    loads them instead of training.
+    The models stay the paper's: the joint model of notebooks 01-03 (``data``, ``train``), the
+    planners' model (``planning_data``, ``planning_train``) and its refitted networks
+    (``refine``). A 1000-step model cannot plan (README, "Deviations"), and the paper's models of
+    seed 0 are shipped (:mod:`pclast_lite.pretrained`), so this profile loads them instead of
+    training and trims what is measured on them: mazes, seeds, pairs, probes and budgets. The
+    training itself is tested on small models by the unit tests.
     """
     paper = Settings()
     return replace(
         paper,
-        data=DataConfig(num_transitions=100_000),
-        train=TrainConfig(steps=1000),
         probe=ProbeConfig(steps=2000),
         eval=EvalConfig(pairs=50, training_seeds=(0,), mazes=("hallway",)),
         ppo=PPOConfig(image_steps=4096, representation_steps=4096, curve_points=2),

@@ -1,0 +1,37 @@
+"""The test command's timing tool (pclast_lite.testtime): JUnit counts, the record, the CLI."""
+
+import json
+
+import pytest
+
+from pclast_lite import testtime
+
+JUNIT = """<?xml version="1.0" encoding="utf-8"?>
+<testsuites><testsuite name="pytest" errors="1" failures="2" skipped="3" tests="40"
+time="123.45"></testsuite></testsuites>"""
+
+
+def test_junit_counts_are_read_from_the_report(tmp_path):
+    path = tmp_path / "junit.xml"
+    path.write_text(JUNIT)
+    assert testtime._junit_counts(path) == {
+        "tests": 40,
+        "failures": 2,
+        "errors": 1,
+        "skipped": 3,
+        "pytest_seconds": 123.5,
+    }
+
+
+def test_each_run_is_appended_to_the_record(tmp_path, monkeypatch):
+    monkeypatch.setattr(testtime, "results_path", lambda: tmp_path / "test_command.json")
+    testtime.record({"status": 0, "wall_seconds": 1.0})
+    testtime.record({"status": 1, "wall_seconds": 2.0})
+    runs = json.loads((tmp_path / "test_command.json").read_text())["runs"]
+    assert [r["wall_seconds"] for r in runs] == [1.0, 2.0]
+
+
+def test_the_command_line_refuses_no_runs(capsys):
+    with pytest.raises(SystemExit) as stop:
+        testtime.main(["--runs", "0"])
+    assert stop.value.code == 2 and "--runs must be at least 1" in capsys.readouterr().err
