@@ -74,7 +74,7 @@ NOTEBOOKS_WITH_EXERCISES = {
     for path in sorted(NOTEBOOKS.glob("*.ipynb"))
     if (section := try_this_section(path)) is not None and (numbers := exercise_numbers(section))
 }
-MODULES = {path.stem: load(path) for path in sorted(SOLUTIONS.glob("*.py"))}
+MODULES = {path.stem: load(path) for path in sorted(SOLUTIONS.glob("[0-9][0-9]_*.py"))}
 CASES = [(stem, n) for stem, module in MODULES.items() for n in sorted(exercises(module))]
 
 

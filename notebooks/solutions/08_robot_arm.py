@@ -295,13 +295,7 @@ def exercise_6(settings: pl.Settings) -> dict[str, object]:
 EXERCISES = (exercise_1, exercise_2, exercise_3, exercise_4, exercise_5, exercise_6)
 
 
-def main(argv: list[str]) -> int:
-    """Run the exercises named by number in ``argv`` (all when empty) and print their results."""
-    settings = pl.Settings.for_profile()
-    for number in [int(arg) for arg in argv] or range(1, len(EXERCISES) + 1):
-        print(f"exercise {number}:", EXERCISES[number - 1](settings))
-    return 0
-
-
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    from _run import run
+
+    sys.exit(run(EXERCISES, sys.argv[1:]))
