@@ -501,11 +501,16 @@ def pretrained(context: Context) -> str:
     return _table(header, rows)
 
 
+def _timed_runs(context: Context) -> list[dict[str, Any]]:
+    """The runs in ``results/test_command.json`` (:mod:`pclast_lite.testtime`); ``[]`` if none."""
+    path = context.root / "results" / "test_command.json"
+    return json.loads(path.read_text(encoding="utf-8"))["runs"] if path.is_file() else []
+
+
 @block
 def test_command(context: Context) -> str:
     """The timed runs of the test command on clean clones (``results/test_command.json``)."""
-    path = context.root / "results" / "test_command.json"
-    runs = json.loads(path.read_text(encoding="utf-8"))["runs"] if path.is_file() else []
+    runs = _timed_runs(context)
     if not runs:
         return "No run of the test command has been timed with `testtime` yet."
     rows = [
@@ -527,9 +532,7 @@ def test_command(context: Context) -> str:
 @block
 def test_minutes(context: Context) -> str:
     """The last timed clean-clone run of the test command that passed alone, in minutes."""
-    path = context.root / "results" / "test_command.json"
-    runs = json.loads(path.read_text(encoding="utf-8"))["runs"] if path.is_file() else []
-    passed = [run for run in runs if run["status"] == 0 and not run["busy"]]
+    passed = [run for run in _timed_runs(context) if run["status"] == 0 and not run["busy"]]
     if not passed:
         return "not yet timed"
     return f"{passed[-1]['wall_seconds'] / 60:.0f} minutes"

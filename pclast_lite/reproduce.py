@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
-import os
 import sys
 import tempfile
 import time
@@ -67,18 +66,14 @@ def run_notebook(path: Path, profile: str, timeout: int, empty_cache: bool = Fal
     import nbformat
     from nbclient import NotebookClient
 
-    from pclast_lite.core.cache import pretrained_enabled
+    from pclast_lite.core.cache import environment, pretrained_enabled
     from pclast_lite.core.outputs import versions
 
     notebook = nbformat.read(path, as_version=4)
-    keys = ("PCLAST_PROFILE", "PCLAST_QUIET", "PCLAST_CACHE_DIR")
-    previous = {key: os.environ.get(key) for key in keys}
-    os.environ.update(PCLAST_PROFILE=profile, PCLAST_QUIET="1")
     with tempfile.TemporaryDirectory(prefix="pclast-cache-") as scratch:
-        if empty_cache:
-            os.environ["PCLAST_CACHE_DIR"] = scratch
+        values = {"PCLAST_PROFILE": profile, "PCLAST_QUIET": "1"}
         start = time.perf_counter()
-        try:
+        with environment({**values, **({"PCLAST_CACHE_DIR": scratch} if empty_cache else {})}):
             client = NotebookClient(
                 notebook,
                 timeout=timeout,
@@ -89,12 +84,6 @@ def run_notebook(path: Path, profile: str, timeout: int, empty_cache: bool = Fal
                 store_widget_state=False,
             )
             client.execute()
-        finally:
-            for key, value in previous.items():
-                if value is None:
-                    os.environ.pop(key, None)
-                else:
-                    os.environ[key] = value
         seconds = time.perf_counter() - start
     notebook.metadata["pclast_lite"] = {
         "profile": profile,

@@ -72,6 +72,22 @@ def pretrained_enabled() -> bool:
 
 
 @contextmanager
+def environment(values: dict[str, str]) -> Iterator[None]:
+    """Within the block, the environment variables ``values`` set; each restored afterwards
+    (removed if it was unset), so that a child process or a lookup sees them only here."""
+    saved = {name: os.environ.get(name) for name in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+@contextmanager
 def scratch_cache(pretrained: bool = True) -> Iterator[Path]:
     """Within the block, an empty temporary cache (``PCLAST_CACHE_DIR``) that shares the real
     cache's datasets (walks are inputs, not what a check retrains, and collecting one again costs
@@ -79,20 +95,11 @@ def scratch_cache(pretrained: bool = True) -> Iterator[Path]:
     trained again. Both variables are restored afterwards."""
     datasets = cache_dir() / "datasets"
     datasets.mkdir(parents=True, exist_ok=True)
-    saved = {name: os.environ.get(name) for name in ("PCLAST_CACHE_DIR", PRETRAINED_SWITCH)}
     with tempfile.TemporaryDirectory(prefix="pclast-scratch-") as folder:
         (Path(folder) / "datasets").symlink_to(datasets.resolve(), target_is_directory=True)
-        os.environ["PCLAST_CACHE_DIR"] = folder
-        if not pretrained:
-            os.environ[PRETRAINED_SWITCH] = "off"
-        try:
+        values = {"PCLAST_CACHE_DIR": folder, **({} if pretrained else {PRETRAINED_SWITCH: "off"})}
+        with environment(values):
             yield Path(folder)
-        finally:
-            for name, value in saved.items():
-                if value is None:
-                    os.environ.pop(name, None)
-                else:
-                    os.environ[name] = value
 
 
 def shipped_path(path: Path) -> Path:
