@@ -1,14 +1,15 @@
 """Test-wide settings, loaded by pytest for any test path (``notebooks/``, ``tests/`` or both).
 
 The environment is set at import, before nbval starts any notebook kernel, so kernels inherit
-it: the quick profile and no progress bars. (No MPLBACKEND here: kernels must keep the inline
-backend so that figures appear as the same outputs the committed notebooks hold.)
+it: the quick profile, no progress bars and one thread for what the library does not size.
+(No MPLBACKEND here: kernels must keep the inline backend so that figures appear as the same
+outputs the committed notebooks hold.)
 
 With pytest-xdist (the README's test command runs ``-n 2 --dist loadscope``) each notebook is
 one scope, so that its cells run in order in one kernel on one worker. Before the workers
-start, the controller trains what several notebooks and tests share (the quick models of
-notebooks 01-03 and the quick refits of the planning notebooks, fitted on the shipped
-full-profile Hallway model) with every core, so that no worker waits for another's training.
+start, the controller loads or builds what several notebooks share (the shipped seed-0 model of
+each maze, the walks behind them and Hallway's refitted planner networks) with every core, so
+that no worker waits for another's.
 """
 
 import os
@@ -17,6 +18,12 @@ import pytest
 
 os.environ["PCLAST_PROFILE"] = "quick"
 os.environ["PCLAST_QUIET"] = "1"
+# One thread per process for the work the library does not size itself (torch on small tensors
+# in tests and notebook cells, k-means' OpenMP): two workers already fill two cores, and torch's
+# spinning threads beside a busy process make small steps 10-40x slower (a 300-update CQL test:
+# 92 s with two threads, 5 s with one). Heavy library work still takes PCLAST_THREADS threads.
+for _variable in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
 
 
 def pytest_sessionstart(session: pytest.Session) -> None:

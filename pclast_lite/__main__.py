@@ -18,7 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "reproduce": ("pclast_lite.reproduce", "run the notebooks top to bottom and stamp them"),
     "bench": ("pclast_lite.bench", "the environment, CQL, thread, exo and arm benchmarks"),
     "pretrained": ("pclast_lite.pretrained", "the shipped models: list, pack or verify"),
-    "docs": ("pclast_lite.docs", "render README.md and docs/*.md from templates and results"),
+    "docs": ("pclast_lite.reporting.docs", "render README.md and docs/*.md from the templates"),
     "testtime": ("pclast_lite.testtime", "time the test command on a clean clone, as CI runs it"),
 }
 """Command name -> (module whose ``main(argv, prog)`` runs it, one-line description)."""

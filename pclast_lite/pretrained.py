@@ -18,7 +18,6 @@ examples:
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import subprocess
@@ -30,6 +29,7 @@ from typing import Any
 
 # Light imports only: `--help` and `list` must answer at once; torch and the library's stages
 # are imported by the commands that need them.
+from pclast_lite.core.cli import docstring_parser
 from pclast_lite.core.io import write_json
 
 MANIFEST_SCHEMA = 1
@@ -388,12 +388,7 @@ def _print_list(manifest: dict[str, Any]) -> None:
 
 def main(argv: list[str] | None = None, prog: str = "python -m pclast_lite.pretrained") -> int:
     """Command-line entry point: ``list``, ``pack [NAME ...]`` or ``verify [NAME ...]``."""
-    parser = argparse.ArgumentParser(
-        prog=prog,
-        description=__doc__.split("\n\n")[0],
-        epilog=__doc__.split("examples:")[1].join(["examples:", ""]),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    parser = docstring_parser(__doc__, prog)
     parser.add_argument("command", choices=["list", "pack", "verify"])
     parser.add_argument(
         "names", nargs="*", help="artifacts (default: all; for verify, all that are shipped)"

@@ -20,7 +20,6 @@ examples:
 
 from __future__ import annotations
 
-import argparse
 import datetime
 import json
 import sys
@@ -30,6 +29,7 @@ from pathlib import Path
 
 # Only light imports here: `--help` must answer at once. nbformat, nbclient and the package's
 # version report are imported when a notebook actually runs.
+from pclast_lite.core.cli import docstring_parser
 from pclast_lite.core.config.settings import DEFAULT_PROFILE, PROFILES
 
 DEFAULT_NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
@@ -66,7 +66,8 @@ def run_notebook(path: Path, profile: str, timeout: int, empty_cache: bool = Fal
     import nbformat
     from nbclient import NotebookClient
 
-    from pclast_lite.core.cache import environment, pretrained_enabled
+    from pclast_lite.core.cache import pretrained_enabled
+    from pclast_lite.core.environ import environment
     from pclast_lite.core.outputs import versions
 
     notebook = nbformat.read(path, as_version=4)
@@ -117,13 +118,7 @@ def record_time(
 
 def main(argv: list[str] | None = None, prog: str = "python -m pclast_lite.reproduce") -> int:
     """Command-line entry point (also ``python -m pclast_lite reproduce``)."""
-    description, examples = (__doc__ or "").split("examples:")
-    parser = argparse.ArgumentParser(
-        prog=prog,
-        description=description.strip(),
-        epilog="examples:" + examples.rstrip(),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    parser = docstring_parser(__doc__, prog)
     parser.add_argument(
         "--profile", choices=PROFILES, default=DEFAULT_PROFILE, help="default: %(default)s"
     )

@@ -31,7 +31,6 @@ planning and baselines share a layer and know nothing of each other."""
 TOOLS = {
     "pclast_lite.__main__",
     "pclast_lite.bench",
-    "pclast_lite.docs",
     "pclast_lite.pretrained",
     "pclast_lite.reproduce",
     "pclast_lite.testtime",

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from pclast_lite import docs
 from pclast_lite.core.config.settings import DEFAULT_PROFILE
+from pclast_lite.reporting import docs
 
 
 def _write(path: Path, text: str) -> Path:
@@ -78,7 +78,7 @@ def test_bad_usage_exits_2(argv, capsys):
 
 
 def test_help_is_fast_and_light():
-    code = "import sys, pclast_lite.docs; print('torch' in sys.modules)"
+    code = "import sys, pclast_lite.reporting.docs; print('torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
     run = subprocess.run(

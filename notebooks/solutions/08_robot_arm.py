@@ -182,6 +182,28 @@ def planner_row(
     return pl.evaluate(planner, pairs, make_env=arm_env)[1]
 
 
+def fastest_solve_ms(
+    model: PclastModel,
+    hierarchy: Hierarchy,
+    walk: ArmDataset,
+    config: pl.PlannerConfig,
+    repeats: int = 10,
+) -> float:
+    """The fastest of ``repeats`` low-level solves (ms) of the 2-level planner's first step
+    between two far-apart walk poses. The minimum, because a busy machine only adds time; the
+    inverse-model finish is off, so that every step solves."""
+    planner = pl.Planner(
+        model, dataclasses.replace(config, finish="none"), hierarchy, 2, "pclast", seed=0
+    )
+    start, goal = walk.observations(np.array([0, len(walk.poses) - 1]))
+    times = []
+    for _ in range(repeats):
+        planner.reset(goal)
+        planner.act(start)
+        times.append(planner.step_parts["solve"])
+    return 1e3 * min(times)
+
+
 def exercise_4(settings: pl.Settings) -> dict[str, object]:
     """More levels (the 4-level planner) and a longer horizon (``horizon=3``).
 
@@ -191,7 +213,8 @@ def exercise_4(settings: pl.Settings) -> dict[str, object]:
     end-effector move is the shortest path and coarse waypoints can only pull the arm off it:
     whether more levels or a longer horizon raise success or SPL is the question the full profile's
     model answers. A longer horizon makes every solve roll δ three steps instead of one, so it costs
-    more per solve (asserted).
+    more per solve (asserted on the fastest of ten solves of one step: episode means move with the
+    machine's load and with how often the inverse-model finish skips the solve).
     """
     config = arm_config(settings)
     walk, result = trained(config, settings)
@@ -207,7 +230,12 @@ def exercise_4(settings: pl.Settings) -> dict[str, object]:
     for label, (planner, levels) in runs.items():
         summary = planner_row(result.model, hierarchy, pairs, levels, planner)
         out[label] = {key: summary[key] for key in ("success_rate", "spl", "solve_ms")}
-    assert out["2-level, horizon 3"]["solve_ms"] > out["2-level"]["solve_ms"], out
+    horizons = {
+        h: fastest_solve_ms(result.model, hierarchy, walk, dataclasses.replace(default, horizon=h))
+        for h in (1, 3)
+    }
+    out["fastest solve ms by horizon"] = horizons
+    assert horizons[3] > horizons[1], out
     return out
 
 

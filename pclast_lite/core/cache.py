@@ -35,6 +35,7 @@ from typing import Any, TypeVar
 import torch
 
 from pclast_lite.core.device import DEVICE
+from pclast_lite.core.environ import environment
 from pclast_lite.core.io import atomic_write, json_sha256
 
 T = TypeVar("T")
@@ -69,22 +70,6 @@ def pretrained_enabled() -> bool:
     if value not in ("on", "off"):
         raise ValueError(f"{PRETRAINED_SWITCH} must be 'on' or 'off'; got {value!r}")
     return value == "on"
-
-
-@contextmanager
-def environment(values: dict[str, str]) -> Iterator[None]:
-    """Within the block, the environment variables ``values`` set; each restored afterwards
-    (removed if it was unset), so that a child process or a lookup sees them only here."""
-    saved = {name: os.environ.get(name) for name in values}
-    os.environ.update(values)
-    try:
-        yield
-    finally:
-        for name, value in saved.items():
-            if value is None:
-                os.environ.pop(name, None)
-            else:
-                os.environ[name] = value
 
 
 @contextmanager
