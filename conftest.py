@@ -6,10 +6,11 @@ it: the quick profile, no progress bars and one thread for what the library does
 outputs the committed notebooks hold.)
 
 With pytest-xdist (the README's test command runs ``-n 2 --dist loadscope``) each notebook is
-one scope, so that its cells run in order in one kernel on one worker. Before the workers
-start, the controller loads or builds what several notebooks share (the shipped seed-0 model of
-each maze, the walks behind them and Hallway's refitted planner networks) with every core, so
-that no worker waits for another's.
+one scope, so that its cells run in order in one kernel on one worker; notebook 06 shares 05's
+scope (:data:`FOLLOWS`) and the longest notebooks start first (:data:`LONGEST_FIRST`). Before
+the workers start, the controller loads or builds what several notebooks share (the shipped
+seed-0 model of each maze, the walks behind them and Hallway's refitted planner networks) with
+every core, so that no worker waits for another's.
 """
 
 import os
@@ -49,3 +50,40 @@ def pytest_sessionstart(session: pytest.Session) -> None:
             del os.environ["PCLAST_THREADS"]
         else:
             os.environ["PCLAST_THREADS"] = before
+
+
+LONGEST_FIRST = ("05_", "06_", "04_", "09_", "07_")
+"""Notebooks that start first, longest first (by a timed run of the test command: 05 and 06
+together about 1800 s of worker time, 04 740 s, 09 560 s, 07 480 s; every other file under
+300 s), so that no long notebook starts last and leaves the other worker idle at the end."""
+
+FOLLOWS = {"06_baselines_table1.ipynb": "05_hierarchical_planning.ipynb"}
+"""Notebooks that run on the same worker right after another: 06 reads the planner rows that
+05 writes in this profile and would evaluate them all again (about 350 s) if 05 had not run."""
+
+
+def _rank(item: pytest.Item) -> int:
+    name = item.path.name
+    return next((i for i, p in enumerate(LONGEST_FIRST) if name.startswith(p)), len(LONGEST_FIRST))
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Put the long notebooks first; a stable sort keeps each notebook's cells in order."""
+    items.sort(key=_rank)
+
+
+def pytest_xdist_make_scheduler(config: pytest.Config, log: object) -> object | None:
+    """``--dist loadscope``, with the scopes in collection order and :data:`FOLLOWS` applied."""
+    if config.getoption("dist") != "loadscope":
+        return None
+    from xdist.scheduler import LoadScopeScheduling
+
+    class NotebookScheduling(LoadScopeScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            scope = super()._split_scope(nodeid)
+            name = scope.rpartition("/")[2]
+            return scope.removesuffix(name) + FOLLOWS[name] if name in FOLLOWS else scope
+
+    # xdist would otherwise order the scopes by their number of tests, not by their cost.
+    config.option.loadscopereorder = False
+    return NotebookScheduling(config, log)

@@ -1,12 +1,16 @@
 """The ablation sweep: its grid, what each run changes, its records, and every study end to end."""
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 import pclast_lite as pl
+from pclast_lite.core import cache
+from pclast_lite.core.cache import write_checkpoint
 from pclast_lite.core.config.planning import AbstractionConfig, EvalConfig, PlannerConfig
 from pclast_lite.core.config.representation import MapFitConfig, ModelConfig, ProbeConfig
 from pclast_lite.core.config.settings import Settings
@@ -212,6 +216,29 @@ def test_a_run_is_repeatable(tmp_cache, tmp_path):
     assert {c["source"] for c in second["checkpoints"]} == {"cache"}
     digests = [(c["file"], c["weights_sha256"]) for c in first["checkpoints"]]
     assert digests == [(c["file"], c["weights_sha256"]) for c in second["checkpoints"]]
+
+
+def test_a_record_is_stale_once_its_model_is_trained_again(tmp_cache, tmp_path):
+    # The configuration names what was trained, not the weights it came out with: a model
+    # replaced in the cache (trained again on another host or by changed code) must rerun.
+    run = AblationRun("maps", "dm2-hard", "hallway", 0)
+    record = runner.run_one(run, TINY, tmp_path)
+    assert record["status"] == "ok", record["error"]
+    sha = run.walk(TINY).sha256
+    assert runner.is_finished(run, TINY, tmp_path, sha)
+    model_file = next(c["file"] for c in record["checkpoints"] if c["file"].startswith("models/"))
+    path = tmp_cache / model_file
+    payload = torch.load(path, weights_only=True)
+    meta, state = json.loads(payload["meta"]), payload["state_dict"]
+    meta.pop("weights_sha256"), meta.pop("record_sha256")
+    name = next(iter(state))
+    write_checkpoint(path, meta, {**state, name: state[name] + 1e-3})
+    assert cache.stale_checkpoints(record["checkpoints"]) == [model_file]
+    assert not runner.is_finished(run, TINY, tmp_path, sha)
+    write_checkpoint(path, meta, state)  # the same weights again: current once more
+    assert runner.is_finished(run, TINY, tmp_path, sha)
+    path.unlink()  # a model this cache never had (another machine's): nothing to compare
+    assert runner.is_finished(run, TINY, tmp_path, sha)
 
 
 def test_cli_status(tmp_path, monkeypatch, capsys):

@@ -74,6 +74,25 @@ def test_distance_symmetric(hallway_oracle):
     assert np.all(forward >= np.linalg.norm(a - b, axis=1) - 1e-12)
 
 
+def test_many_points_to_one_goal_match_one_pair_at_a_time(hallway_oracle):
+    # Many starts and one goal search from the goal once; each answer is that of its own pair.
+    rng = np.random.default_rng(3)
+    points = HALLWAY.sample_free(rng, 300)
+    goal = np.repeat(HALLWAY.sample_free(rng, 1), len(points), axis=0)
+    for many, one in (
+        ((points, goal), lambda i: (points[i : i + 1], goal[:1])),
+        ((goal, points), lambda i: (goal[:1], points[i : i + 1])),
+    ):
+        batch = hallway_oracle.distance(*many)
+        alone = [hallway_oracle.distance(*one(i))[0] for i in range(0, len(points), 15)]
+        np.testing.assert_allclose(batch[::15], alone, rtol=1e-12, atol=1e-12)
+    steps = hallway_oracle.optimal_steps(points, goal)
+    alone = [
+        hallway_oracle.optimal_steps(points[i : i + 1], goal[:1])[0] for i in range(0, 300, 15)
+    ]
+    np.testing.assert_array_equal(steps[::15], alone)
+
+
 def test_distance_triangle_inequality(hallway_oracle):
     rng = np.random.default_rng(2)
     a, b, c = (HALLWAY.sample_free(rng, 100) for _ in range(3))

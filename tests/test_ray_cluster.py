@@ -1,11 +1,12 @@
 """The Table 1 sweep on a real Ray cluster: a head and a worker node started as `ray start` does.
 
-Two quick-profile runs go through Ray's joblib backend into one shared results folder; their
+Two small quick-profile runs go through Ray's joblib backend into one shared results folder; their
 records must equal those of the default backend, and a second sweep must skip them. Ray is
 installed from ``requirements-ray.txt`` (``make setup`` and CI do it); CI sets
 ``PCLAST_REQUIRE_RAY=1`` so that this test can never be skipped there.
 """
 
+import dataclasses
 import os
 import shutil
 import socket
@@ -28,6 +29,14 @@ else:
     from ray.util.joblib import register_ray
 
 QUICK = Settings.for_profile("quick")
+# The test is about the backend, not the learners: the smallest budgets that still train, score
+# and record every stage of both runs (the quick profile's took two minutes beside a busy worker).
+TINY = dataclasses.replace(
+    QUICK,
+    eval=dataclasses.replace(QUICK.eval, pairs=10),
+    ppo=dataclasses.replace(QUICK.ppo, image_steps=2048, epochs=2),
+    cql=dataclasses.replace(QUICK.cql, gradient_steps=20),
+)
 RUNS = [
     table1.Run("cql", "image", "sparse", "hallway", 0),
     table1.Run("ppo", "image", "sparse", "hallway", 0),
@@ -97,9 +106,9 @@ def test_sweep_on_a_ray_cluster_matches_the_default_backend(cluster, tmp_path):
     shared, local = tmp_path / "shared", tmp_path / "local"
     register_ray()
     with joblib.parallel_config(backend="ray"):
-        on_ray = runner.run_sweep(RUNS, QUICK, shared, n_jobs=2)
+        on_ray = runner.run_sweep(RUNS, TINY, shared, n_jobs=2)
     assert [r["status"] for r in on_ray] == ["ok", "ok"], [r["error"] for r in on_ray]
-    by_default = runner.run_sweep(RUNS, QUICK, local, n_jobs=1)
+    by_default = runner.run_sweep(RUNS, TINY, local, n_jobs=1)
     assert [_stable(r) for r in on_ray] == [_stable(r) for r in by_default]
     # The records were written by the cluster's worker processes, into the shared folder.
     assert sorted(p.name for p in Path(shared).glob("*.json")) == sorted(
@@ -107,6 +116,6 @@ def test_sweep_on_a_ray_cluster_matches_the_default_backend(cluster, tmp_path):
     )
     stamps = {p.name: p.stat().st_mtime_ns for p in Path(shared).glob("*.json")}
     with joblib.parallel_config(backend="ray"):
-        again = runner.run_sweep(RUNS, QUICK, shared, n_jobs=2)
+        again = runner.run_sweep(RUNS, TINY, shared, n_jobs=2)
     assert again == on_ray
     assert stamps == {p.name: p.stat().st_mtime_ns for p in Path(shared).glob("*.json")}

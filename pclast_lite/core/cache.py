@@ -118,13 +118,56 @@ def describe_checkpoints(found: list[tuple[Path, str]]) -> list[dict[str, str]]:
         used = shipped_path(path) if how == "shipped" else path
         name = f"{path.parent.name}/{path.name}"
         if name not in described:
-            meta = json.loads(torch.load(used, map_location="cpu", weights_only=True)["meta"])
             described[name] = {
                 "file": name,
                 "source": how,
-                "weights_sha256": meta["weights_sha256"],
+                "weights_sha256": _meta(used)["weights_sha256"],
             }
     return list(described.values())
+
+
+_METAS: dict[tuple[str, int, int], dict[str, Any]] = {}
+
+
+def _meta(path: Path) -> dict[str, Any]:
+    """A checkpoint's record, read once per file version (a sweep's status asks for each
+    record's checkpoints, and a model file is 20 MB)."""
+    stat = path.stat()
+    key = (str(path), stat.st_mtime_ns, stat.st_size)
+    if key not in _METAS:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+        _METAS[key] = json.loads(payload["meta"])
+    return _METAS[key]
+
+
+def _digests_now(name: str) -> set[str] | None:
+    """The weight digests of the checkpoint ``<kind>/<file>`` that :func:`load_or_build` returns
+    now (a shipped file's also names the float32 weights it was rounded from), ``None`` if there
+    is none yet, or ``set()`` if it cannot be read."""
+    kind, _, file = name.partition("/")
+    path = cache_dir() / kind / file
+    shipped = shipped_path(path)
+    found = shipped if pretrained_enabled() and shipped.is_file() else path
+    if not found.is_file():
+        return None
+    try:
+        meta = _meta(found)
+        rounded_from = meta.get("shipped", {}).get("trained_weights_sha256")
+        return {meta["weights_sha256"], rounded_from} - {None}
+    except Exception:  # a damaged file: the run that loads it will say what is wrong
+        return set()
+
+
+def stale_checkpoints(described: list[dict[str, str]]) -> list[str]:
+    """The files of ``described`` (a record's :func:`describe_checkpoints`) whose checkpoint now
+    holds other weights than the record measured: the model was trained again or replaced since.
+    A checkpoint that is neither cached nor shipped (on another machine's cache) is not stale."""
+    stale = []
+    for checkpoint in described:
+        now = _digests_now(checkpoint["file"])
+        if now is not None and checkpoint["weights_sha256"] not in now:
+            stale.append(checkpoint["file"])
+    return stale
 
 
 def _note(path: Path, how: str) -> None:

@@ -230,6 +230,10 @@ class GeodesicOracle:
     ) -> np.ndarray:
         node_a, _ = self.anchor(a)
         node_b, _ = self.anchor(b)
+        # The searches are undirected, so they may start from whichever side has fewer distinct
+        # cells: every free pixel to one goal is one search, not one per pixel.
+        if len(np.unique(node_b)) < len(np.unique(node_a)):
+            node_a, node_b = node_b, node_a
         out = np.empty(len(a))
         sources, inverse = np.unique(node_a, return_inverse=True)
         for start in range(0, len(sources), _CHUNK):

@@ -30,7 +30,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from pclast_lite.core.cache import describe_checkpoints, trace_checkpoints
+from pclast_lite.core.cache import describe_checkpoints, stale_checkpoints, trace_checkpoints
 from pclast_lite.core.config.settings import PROFILES, Settings
 from pclast_lite.core.device import one_thread, run_parallel
 from pclast_lite.core.io import json_sha256, write_json
@@ -267,7 +267,9 @@ def _check_results(path: Path, record: dict[str, Any]) -> None:
 
 
 def is_finished(run: RunSpec, settings: Settings, folder: Path, dataset_sha256: str) -> bool:
-    """True when ``run`` has a valid ``ok`` record with its current configuration in ``folder``.
+    """True when ``run`` has a valid ``ok`` record with its current configuration in ``folder``,
+    made with the weights that the cache (or the shipped set) holds now for every checkpoint it
+    lists (:func:`~pclast_lite.core.cache.stale_checkpoints`).
 
     ``dataset_sha256`` is the checksum of the run's walk, as for :func:`run_config`.
     """
@@ -282,7 +284,10 @@ def is_finished(run: RunSpec, settings: Settings, folder: Path, dataset_sha256: 
     # written in another profile, is not this run's.
     same_run = record["run"] == asdict(run) and record["profile"] == settings.profile
     current = record["config"] == _jsonable(run.record_config(settings, dataset_sha256))
-    return same_run and record["status"] == "ok" and current
+    # The configuration names what was trained, not the weights: a model trained again (another
+    # host, changed code) or replaced by a shipped one makes the record stale.
+    fresh = not stale_checkpoints(record.get("checkpoints", []))
+    return same_run and record["status"] == "ok" and current and fresh
 
 
 def walk_checksums(runs: list[RunSpec], settings: Settings) -> dict[str, str]:

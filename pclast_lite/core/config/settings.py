@@ -154,13 +154,13 @@ def _quick() -> Settings:
     return replace(
         paper,
         probe=ProbeConfig(steps=2000),
-        eval=EvalConfig(pairs=50, training_seeds=(0,), mazes=("hallway",)),
+        eval=EvalConfig(pairs=25, training_seeds=(0,), mazes=("hallway",)),
         ppo=PPOConfig(image_steps=4096, representation_steps=4096, curve_points=2),
         cql=CQLConfig(gradient_steps=200, curve_points=2),
         rig=RIGConfig(env_steps=1500, learning_starts=500, vae_steps=200, curve_points=2),
         map_fit=MapFitConfig(steps=200),
         # The ladder ends at the paper's refit, the shipped one (nothing to train).
-        forward_study=ForwardStudyConfig(lengths=(500, 1000, 20_000), design_steps=500),
+        forward_study=ForwardStudyConfig(lengths=(250, 500, 20_000), design_steps=250),
         **_quick_studies(),
     )
 
