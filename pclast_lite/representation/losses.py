@@ -1,7 +1,8 @@
 """The paper's losses, one function per equation: :func:`inverse_loss` (eq. 1),
 :func:`inverse_objective` (eq. 2), :func:`positive_loss` (eq. 3), :func:`negative_loss` (eq. 4),
 :func:`contrastive_loss` (eq. 5), :func:`map_objective` (eq. 6) and :func:`forward_loss` (§3.4),
-with :func:`gaussian_nll` and :func:`action_bins` that they use.
+with :func:`gaussian_nll` and :func:`action_bins` that they use; beyond the paper,
+:func:`group_lasso_step`, the proximal step of a group-lasso penalty on φ's first layer.
 
 :func:`pclast_lite.representation.training.training_step` adds them up for one batch.
 """
@@ -16,6 +17,7 @@ from pclast_lite.core.config.representation import ModelConfig
 from pclast_lite.core.device import DEVICE
 from pclast_lite.data.maze import TransitionDataset
 from pclast_lite.envs.maze import MAX_ACTION
+from pclast_lite.representation.encoders import CompactEncoder
 from pclast_lite.representation.networks import ForwardModel, InverseModel, PclastMap, PclastModel
 
 # ---------------------------------------------------------------------------------------------
@@ -156,3 +158,30 @@ def forward_loss(
         "forward_nll": nll.item(),
         "forward_mse": (s_next - mean).pow(2).sum(dim=1).mean().item(),
     }
+
+
+# ---------------------------------------------------------------------------------------------
+# Beyond the paper: a group-lasso penalty on φ's first layer (TrainConfig.first_layer_group_lasso)
+# ---------------------------------------------------------------------------------------------
+
+
+@torch.no_grad()
+def group_lasso_step(encoder: CompactEncoder, amount: float) -> None:
+    """The proximal step of ``amount · Σ ‖row‖₂`` over the rows of the compact encoder's
+    first-layer tables (one row per pixel or pooled cell): each row is scaled by
+    ``max(0, 1 − amount / ‖row‖)``, so its norm drops by ``amount`` or to exactly zero.
+
+    A proximal step rather than the penalty's gradient because Adam rescales every gradient: a
+    row with no other gradient would move by about ``lr`` per entry and step whatever the
+    strength, and never reach zero.
+    """
+    if not isinstance(encoder, CompactEncoder):
+        raise TypeError(
+            "the group lasso acts on the compact encoder's first-layer tables; got "
+            f"{type(encoder).__name__}"
+        )
+    if not isinstance(amount, float) or not 0.0 <= amount < float("inf"):
+        raise ValueError(f"amount must be a non-negative, finite float; got {amount!r}")
+    for table in encoder.tables:
+        norms = table.norm(dim=1, keepdim=True)
+        table.mul_((1.0 - amount / norms.clamp_min(1e-12)).clamp_min(0.0))

@@ -136,6 +136,96 @@ class Probe(nn.Module):
         return self.net(s)
 
 
+class VectorQuantizer(nn.Module):
+    """A vector-quantisation bottleneck (van den Oord et al., 2017): each latent is replaced by the
+    nearest of ``codes`` learned vectors, with the straight-through gradient.
+
+    Its loss, ``mean((sg(z) − e)²) + β mean((z − sg(e))²)`` (codebook and commitment terms, means
+    over coordinates as well as latents, so that it does not outweigh the inverse loss by the
+    latent's 256 dimensions: summed, it collapsed φ onto a single code in our first full-profile
+    run), needs the latents before quantisation, which only the encoder sees: every forward pass
+    that tracks gradients in training mode adds its value to :attr:`pending`, and the training
+    step collects it with :meth:`take_loss`. The codebook starts as latents of the first training
+    batch (random vectors far from φ's outputs would never be chosen), and a code that no latent
+    has chosen for :attr:`patience` training passes restarts at a latent of the current batch.
+    """
+
+    patience: int = 100
+    """Training passes (two per step: x_t and x_{t+k}) a code may go unchosen before it restarts."""
+
+    def __init__(self, codes: int, dim: int, commitment: float = 0.25) -> None:
+        super().__init__()
+        if not isinstance(codes, int) or isinstance(codes, bool) or codes < 1:
+            raise ValueError(f"codes must be a positive int; got {codes!r}")
+        self.commitment = commitment
+        self.codebook = nn.Parameter(torch.zeros(codes, dim))
+        self.register_buffer("initialised", torch.zeros((), dtype=torch.bool))
+        self.register_buffer("idle", torch.zeros(codes, dtype=torch.long))
+        self.pending: list[torch.Tensor] = []
+
+    def codes_of(self, z: torch.Tensor) -> torch.Tensor:
+        """Index ``(B,)`` of the nearest code of each latent ``(B, dim)``."""
+        distances = (
+            z.pow(2).sum(dim=1, keepdim=True)
+            - 2 * z @ self.codebook.t()
+            + self.codebook.pow(2).sum(dim=1)[None]
+        )
+        return distances.argmin(dim=1)
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        """Quantised latents ``(B, dim)``: the values of codes, the gradient of ``z``."""
+        if self.training and not bool(self.initialised):
+            with torch.no_grad():
+                pick = torch.randint(0, len(z), (len(self.codebook),), device=z.device)
+                self.codebook.copy_(z[pick])
+                self.initialised.fill_(True)
+        chosen = self.codes_of(z.detach())
+        code = self.codebook[chosen]
+        if self.training and torch.is_grad_enabled():
+            codebook = (code - z.detach()).pow(2).mean()
+            commitment = (z - code.detach()).pow(2).mean()
+            self.pending.append(codebook + self.commitment * commitment)
+            self._restart_idle(z.detach(), chosen)
+        if not z.requires_grad:
+            # Exactly the code: z + (e − z) would differ from e in the last bits, with z.
+            return code.detach()
+        return z + (code - z).detach()
+
+    @torch.no_grad()
+    def _restart_idle(self, z: torch.Tensor, chosen: torch.Tensor) -> None:
+        """Count the passes each code went unchosen; move those idle too long onto latents of
+        ``z`` (a dead code is otherwise never chosen again, and the bottleneck narrows)."""
+        self.idle += 1
+        self.idle[chosen] = 0
+        dead = torch.nonzero(self.idle > self.patience).flatten()
+        if len(dead):
+            self.codebook[dead] = z[torch.randint(0, len(z), (len(dead),), device=z.device)]
+            self.idle[dead] = 0
+
+    def take_loss(self) -> torch.Tensor:
+        """The sum of the pending losses (zero if none), which it clears."""
+        total = sum(self.pending, torch.zeros((), device=self.codebook.device))
+        self.pending = []
+        return total
+
+
+class QuantizedEncoder(CompactEncoder):
+    """:class:`CompactEncoder` followed by a :class:`VectorQuantizer` (``ModelConfig.vq_codes``):
+    both of its forward passes return quantised latents, so every reader of φ sees the codes."""
+
+    def __init__(self, latent_dim: int, codes: int, commitment: float = 0.25) -> None:
+        super().__init__(latent_dim)
+        self.quantizer = VectorQuantizer(codes, latent_dim, commitment)
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        """Quantised latents ``(B, latent)`` of images ``(B, 1, 100, 100)``."""
+        return self.quantizer(super().forward(images))
+
+    def forward_indices(self, index: torch.Tensor) -> torch.Tensor:
+        """Quantised latents ``(B, latent)`` of images given by their lit pixels."""
+        return self.quantizer(super().forward_indices(index))
+
+
 def _float32(array: np.ndarray) -> torch.Tensor:
     # Latents from NumPy or scikit-learn (k-means centres) are often float64; the nets are not.
     return torch.as_tensor(np.asarray(array, dtype=np.float32), device=DEVICE)
@@ -154,6 +244,9 @@ class PclastModel(nn.Module):
         self.config = config
         if config.encoder == "mixer":
             self.encoder: nn.Module = MixerEncoder(config.latent_dim)
+        elif config.vq_codes:
+            codes, commitment = config.vq_codes, config.vq_commitment
+            self.encoder = QuantizedEncoder(config.latent_dim, codes, commitment)
         else:
             self.encoder = ENCODERS[config.encoder](config.latent_dim)
         self.inverse = InverseModel(

@@ -10,7 +10,9 @@
 
 Every one has the same encoder (:class:`~pclast_lite.representation.encoders.CompactEncoder`,
 256-d), data (the exogenous-noise random walk), steps, batch size and learning rate.
-:func:`get_representation` trains one or loads it from the cache.
+:func:`get_representation` trains one or loads it from the cache. ``ExoConfig``'s remedies for
+kept distractors (weight decay, group lasso, vector quantisation) apply to the three
+inverse-model representations, :data:`INVERSE_MODELS`.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from pclast_lite.representation.networks import PclastMap, PclastModel
 from pclast_lite.representation.objectives.curl import CurlObjective
 from pclast_lite.representation.objectives.driml import DrimlObjective
 from pclast_lite.representation.objectives.homer import HomerObjective
-from pclast_lite.representation.training import get_trained
+from pclast_lite.representation.training import TrainResult, get_trained
 
 REPRESENTATIONS = ("acro", "pclast", "inverse", "driml", "homer", "curl")
 """The representations, in the order of the paper's Fig. 7 legend (PcLast second)."""
@@ -117,12 +119,44 @@ def train_objective(
     return encoder, log, time.perf_counter() - start
 
 
-def _train_config(config: ExoConfig) -> TrainConfig:
-    return TrainConfig(
+INVERSE_MODELS = ("acro", "pclast", "inverse")
+"""The representations read from a jointly trained PCLaSt model (the others: :data:`OBJECTIVES`)."""
+
+
+def inverse_model_configs(name: str, config: ExoConfig) -> tuple[ModelConfig, TrainConfig]:
+    """The :class:`ModelConfig` and :class:`TrainConfig` of the model that the representation
+    ``name`` (one of :data:`INVERSE_MODELS`) comes from, with ``config``'s budget and remedies."""
+    if name not in INVERSE_MODELS:
+        raise ValueError(f"name must be one of {INVERSE_MODELS}; got {name!r}")
+    expect_type("config", config, ExoConfig)
+    model_config = ModelConfig(vq_codes=config.vq_codes)
+    if name == "inverse":
+        model_config = replace(model_config, k_max=1)
+    train_config = TrainConfig(
         steps=config.representation_steps,
         batch_size=config.batch_size,
         lr=config.lr,
         seed=config.seed,
+        encoder_weight_decay=config.encoder_weight_decay,
+        first_layer_group_lasso=config.group_lasso,
+    )
+    return model_config, train_config
+
+
+def model_representation(name: str, result: TrainResult) -> Representation:
+    """The representation ``name`` (one of :data:`INVERSE_MODELS`) of a trained model: φ, or
+    ψ∘φ for ``pclast``."""
+    if name not in INVERSE_MODELS:
+        raise ValueError(f"name must be one of {INVERSE_MODELS}; got {name!r}")
+    expect_type("result", result, TrainResult)
+    model = result.model
+    return Representation(
+        name=name,
+        encoder=model.encoder,
+        map=model.map if name == "pclast" else None,
+        model=model,
+        log=result.log,
+        seconds=result.seconds,
     )
 
 
@@ -133,17 +167,13 @@ def get_representation(
     if name not in REPRESENTATIONS:
         raise ValueError(f"representation must be one of {REPRESENTATIONS}; got {name!r}")
     expect_type("config", config, ExoConfig)
-    if name in ("acro", "pclast", "inverse"):
-        model_config = replace(ModelConfig(), k_max=1) if name == "inverse" else ModelConfig()
-        result = get_trained(dataset, model_config, _train_config(config), root)
-        model = result.model
-        return Representation(
-            name=name,
-            encoder=model.encoder,
-            map=model.map if name == "pclast" else None,
-            model=model,
-            log=result.log,
-            seconds=result.seconds,
+    if name in INVERSE_MODELS:
+        model_config, train_config = inverse_model_configs(name, config)
+        return model_representation(name, get_trained(dataset, model_config, train_config, root))
+    if config.remedies:
+        raise ValueError(
+            f"the remedies {sorted(config.remedies)} apply to {INVERSE_MODELS} only; "
+            f"{name!r} is trained by its own objective"
         )
     settings = {
         "name": name,

@@ -22,6 +22,7 @@ Trained models are cached as :mod:`pclast_lite.core.cache` files: tensors and a 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -46,8 +47,14 @@ from pclast_lite.core.seeding import seed_everything
 from pclast_lite.data.arm import ArmDataset
 from pclast_lite.data.maze import TransitionDataset, get_dataset
 from pclast_lite.envs.maze import Maze, get_maze
-from pclast_lite.representation.losses import forward_loss, inverse_objective, map_objective
-from pclast_lite.representation.networks import PclastModel
+from pclast_lite.representation.encoders import CompactEncoder
+from pclast_lite.representation.losses import (
+    forward_loss,
+    group_lasso_step,
+    inverse_objective,
+    map_objective,
+)
+from pclast_lite.representation.networks import PclastModel, QuantizedEncoder
 
 SCHEMA_VERSION = 2
 """Version of the checkpoint layout; :func:`load_model` refuses any other."""
@@ -107,6 +114,11 @@ def training_step(
     true = torch.as_tensor(dataset.states[batch.t], dtype=torch.float32, device=DEVICE)
     probe = (model.probe(anchor) - true).pow(2).sum(dim=1).mean()
     log.update(log_map, **log_fwd, probe_mse=probe.item())
+    if isinstance(model.encoder, QuantizedEncoder):
+        # ModelConfig.vq_codes: the quantiser's codebook and commitment terms of this batch.
+        vq = model.encoder.quantizer.take_loss()
+        log["vq_loss"] = vq.item()
+        return inv + ctr + fwd + probe + vq, log
     return inv + ctr + fwd + probe, log
 
 
@@ -119,18 +131,58 @@ class TrainResult:
     seconds: float = 0.0
 
 
+Monitor = Callable[[PclastModel], dict[str, float]]
+"""Extra entries of the loss log, read from the model being trained (e.g. weight norms)."""
+
+
+def initial_model(model_config: ModelConfig, seed: int) -> tuple[PclastModel, np.random.Generator]:
+    """The untrained model :func:`train` starts from with ``seed``, and the generator it then
+    draws its batches from (so a study can measure the weights at initialisation)."""
+    rng = seed_everything(seed)
+    return PclastModel(model_config).to(DEVICE), rng
+
+
+def _optimizer(model: PclastModel, config: TrainConfig) -> torch.optim.Optimizer:
+    """Adam (the paper's), or AdamW with decay on φ alone under ``encoder_weight_decay``."""
+    if not config.encoder_weight_decay:
+        return torch.optim.Adam(model.parameters(), lr=config.lr, fused=True)
+    # φ's own weights; a quantiser's codebook follows φ's outputs and is not decayed with them.
+    decayed = [p for n, p in model.encoder.named_parameters() if not n.startswith("quantizer.")]
+    chosen = {id(p) for p in decayed}
+    rest = [p for p in model.parameters() if id(p) not in chosen]
+    groups = [
+        {"params": decayed, "weight_decay": config.encoder_weight_decay},
+        {"params": rest, "weight_decay": 0.0},
+    ]
+    return torch.optim.AdamW(groups, lr=config.lr, fused=True)
+
+
 @with_threads
 def train(
-    dataset: TransitionDataset, model_config: ModelConfig, train_config: TrainConfig
+    dataset: TransitionDataset,
+    model_config: ModelConfig,
+    train_config: TrainConfig,
+    monitor: Monitor | None = None,
 ) -> TrainResult:
-    """Train all networks jointly on ``dataset`` with Adam (paper Appendix)."""
-    rng = seed_everything(train_config.seed)
-    model = PclastModel(model_config).to(DEVICE)
+    """Train all networks jointly on ``dataset`` with Adam (paper Appendix).
+
+    ``monitor``, if given, adds its entries to every entry of the loss log (its own time is not
+    counted in the log's and the result's seconds). The remedies of :class:`TrainConfig` (weight
+    decay on φ, a group lasso on φ's first layer) apply when set.
+    """
+    model, rng = initial_model(model_config, train_config.seed)
+    if train_config.first_layer_group_lasso and not isinstance(model.encoder, CompactEncoder):
+        raise ValueError(
+            "first_layer_group_lasso needs the 'compact' encoder (its first layer has a row per "
+            f"pixel or cell); got {model_config.encoder!r}"
+        )
     model.centre_inputs(dataset, rng)
     model.train()
-    optimizer = torch.optim.Adam(model.parameters(), lr=train_config.lr, fused=True)
+    optimizer = _optimizer(model, train_config)
+    shrink = train_config.lr * train_config.first_layer_group_lasso
     log: list[dict[str, float]] = []
     start = time.perf_counter()
+    monitored = 0.0
     window: list[dict[str, float]] = []
     for step in progress(range(1, train_config.steps + 1), total=train_config.steps, desc="train"):
         batch = sample_batch(len(dataset), model_config, train_config.batch_size, rng)
@@ -141,6 +193,8 @@ def train(
                 "or check the loss weights. Nothing is saved."
             )
         gradient_step(optimizer, loss)
+        if shrink:
+            group_lasso_step(model.encoder, shrink)
         window.append(parts)
         if step % train_config.log_every == 0 or step == train_config.steps:
             entry = {key: float(np.mean([w[key] for w in window])) for key in window[0]}
@@ -148,12 +202,16 @@ def train(
                 step=step,
                 alpha=model.map.alpha.item(),
                 beta=model.map.beta.item(),
-                seconds=time.perf_counter() - start,
+                seconds=time.perf_counter() - start - monitored,
             )
+            if monitor is not None:
+                before = time.perf_counter()
+                entry.update(monitor(model))
+                monitored += time.perf_counter() - before
             log.append(entry)
             window = []
     model.eval()
-    return TrainResult(model=model, log=log, seconds=time.perf_counter() - start)
+    return TrainResult(model=model, log=log, seconds=time.perf_counter() - start - monitored)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -235,9 +293,13 @@ def get_trained(
     model_config: ModelConfig,
     train_config: TrainConfig,
     root: Path | None = None,
+    monitor: Monitor | None = None,
 ) -> TrainResult:
     """Load the cached model trained on ``dataset`` (any walk, the exogenous-noise ones
-    included) with these configs, or train and cache it; the key covers the dataset's checksum."""
+    included) with these configs, or train and cache it; the key covers the dataset's checksum.
+
+    ``monitor`` is :func:`train`'s, used only if the model is trained now (a cached model's log
+    has the entries it was trained with)."""
     expect = {
         **dataset.source,
         "dataset_sha256": dataset.sha256,
@@ -248,7 +310,7 @@ def get_trained(
     path = checkpoint_path("models", name, expect, root)
 
     def build() -> TrainResult:
-        result = train(dataset, model_config, train_config)
+        result = train(dataset, model_config, train_config, monitor)
         save_model(result, path, {k: v for k, v in expect.items() if k != "model_config"})
         return result
 

@@ -44,7 +44,7 @@ class DataConfig(_Config):
 class ModelConfig(_Config):
     """Architecture and loss weights of φ, f_AC, ψ, δ and the probe (paper Appendix)."""
 
-    ADDED_LATER: ClassVar[tuple[str, ...]] = ("contrastive_on",)
+    ADDED_LATER: ClassVar[tuple[str, ...]] = ("contrastive_on", "vq_codes", "vq_commitment")
 
     encoder: str = "compact"
     """For the mazes' one-hot images ``compact`` (linear first layer; fast on CPU) or ``mixer``
@@ -87,6 +87,17 @@ class ModelConfig(_Config):
     forward_hidden: int = 512
     """Width of the three hidden layers of δ."""
 
+    vq_codes: int = 0
+    """Beyond the paper: ``0`` (the default) leaves ŝ = φ(x) continuous; ``K > 0`` quantises it
+    to the nearest of ``K`` learned codes (a vector-quantisation bottleneck, van den Oord et al.,
+    2017, as the official PCLaSt code has), so that only what moves the code reaches f_AC, ψ, δ
+    and every reader of φ. The ``compact`` encoder only."""
+
+    vq_commitment: float = 0.25
+    """Weight β of the commitment term ‖φ(x) − sg(e)‖² of the quantiser's loss (with
+    :attr:`vq_codes`); it pulls φ's output towards its code, so variation that the code does not
+    carry (a distractor's, when codes follow the agent) is trained away."""
+
     def __post_init__(self) -> None:
         if self.encoder not in ENCODER_NAMES:
             raise ValueError(f"encoder must be one of {ENCODER_NAMES}; got {self.encoder!r}")
@@ -100,11 +111,20 @@ class ModelConfig(_Config):
             _positive_int(name, getattr(self, name))
         for name in ("mse_weight", "ce_weight"):
             _non_negative_float(name, getattr(self, name))
+        _non_negative_int("vq_codes", self.vq_codes)
+        _non_negative_float("vq_commitment", self.vq_commitment)
+        if self.vq_codes and self.encoder != "compact":
+            raise ValueError(
+                "vq_codes needs the 'compact' encoder (the quantiser wraps it); got "
+                f"{self.encoder!r}"
+            )
 
 
 @dataclass(frozen=True)
 class TrainConfig(_Config):
     """How φ, f_AC, ψ, δ and the probe are trained, jointly (paper Appendix)."""
+
+    ADDED_LATER: ClassVar[tuple[str, ...]] = ("encoder_weight_decay", "first_layer_group_lasso")
 
     steps: int = 5000
     """Gradient steps of the joint objective."""
@@ -121,11 +141,26 @@ class TrainConfig(_Config):
     log_every: int = 50
     """Steps between two entries of the loss log."""
 
+    encoder_weight_decay: float = 0.0
+    """Beyond the paper: decoupled weight decay λ (AdamW) on φ's weights, the other networks
+    undecayed; ``0`` (the default) is plain Adam. Each step multiplies φ's weights by
+    ``1 − lr · λ``, so a weight that gets no consistent gradient (a distractor pixel's) shrinks
+    towards zero, while the inverse loss holds up the weights it uses."""
+
+    first_layer_group_lasso: float = 0.0
+    """Beyond the paper: group-lasso strength λ on the rows of the compact encoder's first layer
+    (one row per pixel or pooled cell), applied as its proximal step after each Adam step: every
+    row's norm shrinks by ``lr · λ`` (to exactly zero at most). A row the inverse loss does not
+    hold up, such as that of a pixel only a distractor lights, goes to zero; ``0`` (the
+    default) applies nothing."""
+
     def __post_init__(self) -> None:
         for name in ("steps", "batch_size", "log_every"):
             _positive_int(name, getattr(self, name))
         _non_negative_int("seed", self.seed)
         _positive_float("lr", self.lr)
+        for name in ("encoder_weight_decay", "first_layer_group_lasso"):
+            _non_negative_float(name, getattr(self, name))
 
 
 @dataclass(frozen=True)

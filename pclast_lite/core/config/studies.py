@@ -5,11 +5,12 @@ experiment (:class:`ExoConfig`) and the planar arm (:class:`ArmConfig`).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 from pclast_lite.core.config.base import (
     _Config,
     _distinct_tuple,
+    _non_negative_float,
     _non_negative_int,
     _positive_float,
     _positive_int,
@@ -147,7 +148,14 @@ class AblationConfig(_Config):
 
 @dataclass(frozen=True)
 class ExoConfig(_Config):
-    """The exogenous-noise experiment of notebook 07 (paper §4.6, on a maze)."""
+    """The exogenous-noise experiment of notebook 07 (paper §4.6, on a maze).
+
+    The last three fields are remedies for the distractors that ACRO's φ keeps (beyond the paper,
+    :mod:`pclast_lite.experiments.distractors` measures them); at their defaults nothing changes.
+    They apply to the inverse-model representations (``acro``, ``pclast``, ``inverse``).
+    """
+
+    ADDED_LATER: ClassVar[tuple[str, ...]] = ("encoder_weight_decay", "group_lasso", "vq_codes")
 
     walk_transitions: int = 200_000
     """Length of the random walk every representation is trained on."""
@@ -206,6 +214,16 @@ class ExoConfig(_Config):
     seed: int = 0
     """Seed of the datasets, of every training and of the evaluation environment."""
 
+    encoder_weight_decay: float = 0.0
+    """Decoupled weight decay on φ (:attr:`TrainConfig.encoder_weight_decay`); 0: none."""
+
+    group_lasso: float = 0.0
+    """Group lasso on the rows of φ's first layer (:attr:`TrainConfig.first_layer_group_lasso`);
+    0: none."""
+
+    vq_codes: int = 0
+    """Codes of a vector-quantisation bottleneck after φ (:attr:`ModelConfig.vq_codes`); 0: none."""
+
     def __post_init__(self) -> None:
         for name in ("walk_transitions", "quality_transitions", "representation_steps"):
             _positive_int(name, getattr(self, name))
@@ -224,6 +242,16 @@ class ExoConfig(_Config):
         _unit_interval("curl_momentum", self.curl_momentum)
         _positive_float("lr", self.lr)
         _positive_float("temperature", self.temperature)
+        for name in ("encoder_weight_decay", "group_lasso"):
+            _non_negative_float(name, getattr(self, name))
+        _non_negative_int("vq_codes", self.vq_codes)
+
+    @property
+    def remedies(self) -> dict[str, float | int]:
+        """The remedy fields set away from their defaults (empty: today's training)."""
+        defaults = ExoConfig()
+        names = ("encoder_weight_decay", "group_lasso", "vq_codes")
+        return {n: getattr(self, n) for n in names if getattr(self, n) != getattr(defaults, n)}
 
 
 @dataclass(frozen=True)
