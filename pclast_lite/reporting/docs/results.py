@@ -3,6 +3,7 @@ ablation tables, each read from the committed records through the library's repo
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from pclast_lite.reporting import paper
@@ -273,30 +274,40 @@ def maps_table(context: Context) -> str:
     return markdown_table(["map", *(TITLES[m] for m in MAZES)], rows)
 
 
+def _study_table(
+    context: Context, study: str, values: tuple[Any, ...], label: str, text: Callable[..., str]
+) -> str:
+    """One row per value of the ablation ``study`` (named ``label`` with the value), one column
+    per maze, each cell ``text(cell)``."""
+    rows = [
+        [label.format(value)] + [text(ablation_cell(context, study, value, m)) for m in MAZES]
+        for value in values
+    ]
+    return markdown_table([label.split()[0], *(TITLES[m] for m in MAZES)], rows)
+
+
 @block
 def kmax_table(context: Context) -> str:
     """The ``kmax`` study: φ's probe, the 5-level planner's success ± s.e. / SPL."""
-    rows = []
-    for k in context.settings.ablation.k_max_values:
-        cells = [ablation_cell(context, "kmax", k, m) for m in MAZES]
-        rows.append(
-            [f"K_max {k}"]
-            + [f"{c['probe_rmse_px']:.2f} px; {_seeds_text(c)} / {c['spl']:.2f}" for c in cells]
-        )
-    return markdown_table(["K_max", *(TITLES[m] for m in MAZES)], rows)
+    return _study_table(
+        context,
+        "kmax",
+        context.settings.ablation.k_max_values,
+        "K_max {}",
+        lambda c: f"{c['probe_rmse_px']:.2f} px; {_seeds_text(c)} / {c['spl']:.2f}",
+    )
 
 
 @block
 def clusters_table(context: Context) -> str:
     """The ``clusters`` study: success ± s.e. / SPL / search ms per step."""
-    rows = []
-    for k in context.settings.ablation.cluster_counts:
-        cells = [ablation_cell(context, "clusters", k, m) for m in MAZES]
-        rows.append(
-            [f"k = {k}"]
-            + [f"{_seeds_text(c)} / {c['spl']:.2f} / {c['search_ms']:.2f}" for c in cells]
-        )
-    return markdown_table(["k", *(TITLES[m] for m in MAZES)], rows)
+    return _study_table(
+        context,
+        "clusters",
+        context.settings.ablation.cluster_counts,
+        "k = {}",
+        lambda c: f"{_seeds_text(c)} / {c['spl']:.2f} / {c['search_ms']:.2f}",
+    )
 
 
 TABLE2_NAMES = {"phi": "φ + contrastive", "psi": "PCLaSt"}
