@@ -9,8 +9,8 @@ With pytest-xdist (the README's test command runs ``-n 2 --dist loadscope``) eac
 one scope, so that its cells run in order in one kernel on one worker; notebook 06 shares 05's
 scope (:data:`FOLLOWS`) and the longest notebooks start first (:data:`LONGEST_FIRST`). Before
 the workers start, the controller loads or builds what several notebooks share (the shipped
-seed-0 model of each maze, the walks behind them and Hallway's refitted planner networks) with
-every core, so that no worker waits for another's.
+seed-0 model of each maze, the walks behind them, Hallway's refitted planner networks and its
+landing model) with every core, so that no worker waits for another's.
 """
 
 import os
@@ -35,6 +35,7 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     if not any("notebooks" in str(arg) or str(arg).endswith(".ipynb") for arg in config.args):
         return
     import pclast_lite as pl
+    from pclast_lite.representation.landing import get_landing
     from pclast_lite.representation.refine import get_refined
 
     settings = pl.Settings.for_profile()
@@ -45,6 +46,7 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         for name in pl.PRESETS:
             pl.get_model(name, settings.model, settings.train, settings.data)
         get_refined("hallway", settings.eval.training_seeds[0], settings)
+        get_landing("hallway", settings.eval.training_seeds[0], settings)
     finally:
         if before is None:
             del os.environ["PCLAST_THREADS"]

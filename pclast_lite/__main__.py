@@ -2,6 +2,7 @@
 
 Each command is one module's ``main``, imported only when it is chosen, so that ``--help``
 answers at once: ``table1`` (the Table 1 baselines sweep), ``ablations`` (the ablation sweep),
+``decomposition`` (the planner with parts replaced by the truth),
 ``reproduce`` (run every notebook in the full profile), ``bench`` (the micro-benchmarks),
 ``pretrained`` (the shipped models: list, pack, verify), ``docs`` (render the README and
 docs) and ``testtime`` (time the test command on a clean clone).
@@ -15,6 +16,10 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "table1": ("pclast_lite.experiments.table1", "the Table 1 baselines sweep: run or status"),
     "ablations": ("pclast_lite.experiments.ablations", "the ablation sweep: run or status"),
+    "decomposition": (
+        "pclast_lite.experiments.decomposition",
+        "the planner with parts replaced by the truth: run or status",
+    ),
     "reproduce": ("pclast_lite.reproduce", "run the notebooks top to bottom and stamp them"),
     "bench": ("pclast_lite.bench", "the environment, CQL, thread, exo and arm benchmarks"),
     "pretrained": ("pclast_lite.pretrained", "the shipped models: list, pack or verify"),
@@ -31,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] in (["-h"], ["--help"]):
         lines = [USAGE, "", "commands:"]
-        lines += [f"  {name:10} {text}" for name, (_, text) in COMMANDS.items()]
+        lines += [f"  {name:13} {text}" for name, (_, text) in COMMANDS.items()]
         lines += ["", "python -m pclast_lite COMMAND --help describes a command's options."]
         print("\n".join(lines))
         return 0

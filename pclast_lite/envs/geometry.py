@@ -25,7 +25,8 @@ by breadth-first search over node centres; it is exact up to one step.
 from __future__ import annotations
 
 import math
-from functools import cached_property
+from dataclasses import dataclass
+from functools import cached_property, lru_cache
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -112,6 +113,51 @@ def symmetric_graph(src: np.ndarray, dst: np.ndarray, weight: np.ndarray) -> csr
         ),
         shape=(n, n),
     )
+
+
+@dataclass(frozen=True)
+class GoalTree:
+    """Every node's shortest grid path to one goal (one Dijkstra search from the goal).
+
+    Built by :meth:`GeodesicOracle.goal_tree`; :meth:`path` follows it from any free position
+    and :meth:`reach` finds how far along that path one straight action can go.
+    """
+
+    oracle: GeodesicOracle
+    """The maze's oracle (its grid, anchors and walls)."""
+    goal: np.ndarray
+    """The goal position ``(2,)``."""
+    goal_node: int
+    """The goal's anchor node, where every grid path ends."""
+    predecessors: np.ndarray
+    """Each node's next node towards :attr:`goal_node` (``-9999`` where there is none)."""
+
+    def path(self, point: np.ndarray) -> np.ndarray:
+        """The shortest path ``(m, 2)`` from the free ``point``: the point, the node centres
+        of the grid path, the goal."""
+        node = int(self.oracle.anchor(point)[0][0])
+        nodes = [node]
+        while self.predecessors[nodes[-1]] >= 0:
+            nodes.append(int(self.predecessors[nodes[-1]]))
+        if nodes[-1] != self.goal_node:
+            raise ValueError(f"no free path leads from {tuple(np.ravel(point))} to the goal")
+        start = np.asarray(point, dtype=np.float64).reshape(1, 2)
+        return np.concatenate([start, self.oracle.centres[nodes], self.goal[None]])
+
+    def reach(self, point: np.ndarray) -> np.ndarray:
+        """The farthest point of :meth:`path` that one action from ``point`` reaches: the goal
+        itself when it is in reach; at least the first grid node."""
+        path = self.path(point)
+        start = path[:1]
+        if self.oracle.one_step(start, self.goal[None])[0]:
+            return self.goal.copy()
+        ahead = path[1:]
+        ok = self.oracle.one_step(np.repeat(start, len(ahead), axis=0), ahead)
+        # The first node is the anchor, which is always reachable; stop at the first miss, so
+        # that the chosen point never skips past a wall end the path turns around.
+        misses = np.flatnonzero(~ok)
+        last = (misses[0] if len(misses) else len(ahead)) - 1
+        return ahead[max(last, 0)].copy()
 
 
 class GeodesicOracle:
@@ -210,6 +256,20 @@ class GeodesicOracle:
     def _straight(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return segment_clearance(a, b, self._walls) > self.maze.radius
 
+    def one_step(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Whether one action moves from ``a[i]`` exactly to ``b[i]`` (both ``(n, 2)``): within
+        the action box and along a straight move that keeps clear of every wall."""
+        a = np.asarray(a, dtype=np.float64).reshape(-1, 2)
+        b = np.asarray(b, dtype=np.float64).reshape(-1, 2)
+        return (np.max(np.abs(a - b), axis=1) <= MAX_ACTION) & self._straight(a, b)
+
+    def goal_tree(self, goal: np.ndarray) -> GoalTree:
+        """Shortest grid paths from every node to the free position ``goal`` (one search)."""
+        goal = self._check_points(goal, "goal")[0]
+        node, _ = self.anchor(goal)
+        _, predecessors = dijkstra(self.graph, indices=int(node[0]), return_predecessors=True)
+        return GoalTree(self, goal, int(node[0]), predecessors)
+
     def distance_field(self, point: np.ndarray) -> np.ndarray:
         """Geodesic distance from ``point`` to every cell centre, image layout ``(100, 100)``.
 
@@ -272,10 +332,16 @@ class GeodesicOracle:
         b = self._check_points(b, "b")
         if a.shape != b.shape:
             raise ValueError(f"a and b must have the same shape; got {a.shape} and {b.shape}")
-        one_step = self._straight(a, b) & (np.max(np.abs(a - b), axis=1) <= MAX_ACTION)
+        one_step = self.one_step(a, b)
         hops = self._pairwise(self.step_graph, a, b, unweighted=True)
         steps = np.where(one_step, 1.0, np.maximum(hops, 2.0))
         steps[np.all(a == b, axis=1)] = 0.0
         if not np.all(np.isfinite(steps)):
             raise ValueError("some goals are unreachable from their starts in this maze")
         return steps.astype(np.int64)
+
+
+@lru_cache(maxsize=8)
+def oracle(maze: Maze) -> GeodesicOracle:
+    """The geodesic oracle of ``maze``, built once per process (the step graph takes seconds)."""
+    return GeodesicOracle(maze)

@@ -22,7 +22,6 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -35,7 +34,7 @@ from pclast_lite.core.device import with_threads
 from pclast_lite.core.progress import progress
 from pclast_lite.envs.arm import ACTION_SCALE, PlanarArm, end_effector
 from pclast_lite.envs.arm_reach import ArmReachEnv
-from pclast_lite.envs.geometry import GeodesicOracle
+from pclast_lite.envs.geometry import oracle
 from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze
 from pclast_lite.envs.point_maze import SUCCESS_DISTANCE, PointMazeEnv
 
@@ -67,10 +66,14 @@ class Agent(Protocol):
         """The action ``(2,)`` in ``[-0.2, 0.2]²`` for the observation image ``(1, 100, 100)``."""
 
 
-@lru_cache(maxsize=8)
-def oracle(maze: Maze) -> GeodesicOracle:
-    """The geodesic oracle of ``maze``, built once per process (the step graph takes seconds)."""
-    return GeodesicOracle(maze)
+@runtime_checkable
+class StateAware(Protocol):
+    """An agent that is also told the true state: the oracle rows of the gap decomposition
+    (:mod:`pclast_lite.planning.oracle`). The harness calls :meth:`observe_state` before every
+    ``act``; no learned agent has it."""
+
+    def observe_state(self, position: np.ndarray, goal: np.ndarray) -> None:
+        """The agent's true position ``(2,)`` and the episode's goal ``(2,)``."""
 
 
 @dataclass
@@ -152,7 +155,10 @@ def run_episode(
     episode = Episode(positions=np.empty((0, 2)), success=False)
     positions = [env.position]
     terminated = truncated = False
+    aware = isinstance(agent, StateAware)
     while not (terminated or truncated):
+        if aware:
+            agent.observe_state(np.array(env.position, dtype=np.float64), np.array(goal))
         begin = time.perf_counter()
         action = agent.act(observation["observation"])
         episode.step_seconds.append(time.perf_counter() - begin)

@@ -33,6 +33,7 @@ from pclast_lite.evaluation.harness import (
 )
 from pclast_lite.planning.hierarchy import Hierarchy, build_hierarchy, mapped_walk
 from pclast_lite.planning.planner import Planner
+from pclast_lite.representation.landing import get_landing
 from pclast_lite.representation.networks import PclastModel, RefinedNetworks
 from pclast_lite.representation.refine import get_refined
 from pclast_lite.representation.training import planning_model
@@ -65,10 +66,15 @@ def planner_networks(
     maze: Maze, training_seed: int, settings: Settings, dataset: TransitionDataset
 ) -> tuple[PclastModel, RefinedNetworks | None]:
     """The model of ``training_seed`` and, if ``settings.planner`` plans with them, the
-    networks refitted on its φ (trained and cached on first use)."""
-    if settings.planner.networks == "refined":
-        return get_refined(maze, training_seed, settings, dataset)
-    return planning_model(maze, training_seed, settings, dataset), None
+    networks refitted on its φ, with the landing model if it finishes with one (each trained
+    and cached on first use)."""
+    if settings.planner.networks != "refined":
+        return planning_model(maze, training_seed, settings, dataset), None
+    model, refined = get_refined(maze, training_seed, settings, dataset)
+    if settings.planner.finish == "landing":
+        landing = get_landing(maze, training_seed, settings, dataset)
+        refined = dataclasses.replace(refined, landing=landing)
+    return model, refined
 
 
 def failure_classes(

@@ -12,7 +12,9 @@ Beyond the paper (:class:`~pclast_lite.core.config.planning.PlannerConfig`, note
 each): δ may be the one refitted on the frozen φ (``networks = "refined"``), and the last step may
 be taken by a one-step inverse model once ψ rates the goal reachable (``finish = "inverse"``): the
 goal is then one action away, and an inverse model answers "which action gets me there" directly,
-where the cost through δ only ranks candidate actions by δ's imprecise predictions.
+where the cost through δ only ranks candidate actions by δ's imprecise predictions. With
+``finish = "landing"`` that action comes from the landing model instead, which reads the two
+images with its own encoder (:mod:`pclast_lite.representation.landing`, notebook 10).
 
 The cost is ``pclast`` (``‖ψ(ŝ_t) − s̄*‖²``) or ``acro`` (``‖ŝ_t − ŝ*‖²`` in φ's raw latent
 space, a paper row that has no high level, since the paper does not cluster ACRO).
@@ -29,7 +31,14 @@ from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.planning import PlannerConfig
 from pclast_lite.envs.maze import MAX_ACTION
 from pclast_lite.planning.hierarchy import Hierarchy
-from pclast_lite.planning.low_level import SOLVERS, AcroCost, Cost, PclastCost, latent_objective
+from pclast_lite.planning.low_level import (
+    SOLVERS,
+    AcroCost,
+    Cost,
+    Objective,
+    PclastCost,
+    latent_objective,
+)
 from pclast_lite.representation.networks import PclastModel, RefinedNetworks
 
 COSTS = ("pclast", "acro")
@@ -72,6 +81,12 @@ def _check_arguments(
             "(pclast_lite.representation.refine.get_refined); pass refined=..., or use "
             "networks='joint'"
         )
+    if config.finish == "landing" and (refined is None or refined.landing is None):
+        raise ValueError(
+            "PlannerConfig.finish='landing' needs the landing model in the refined networks "
+            "(planner_rows.planner_networks adds it; or RefinedNetworks(..., landing="
+            "representation.landing.get_landing(...)))"
+        )
     if config.finish == "phi_target" and hierarchy is None:
         raise ValueError("finish='phi_target' needs a hierarchy: its trigger is the goal's cluster")
 
@@ -102,6 +117,7 @@ class Planner:
             self.forward_model, self.one_step = refined.forward_model, refined.one_step_inverse
         else:
             self.forward_model, self.one_step = model.forward_model, model.inverse
+        self.landing = refined.landing if config.finish == "landing" and refined else None
         self.hierarchy = hierarchy
         self.levels = levels
         self.cost = cost
@@ -109,6 +125,8 @@ class Planner:
         self.solve = SOLVERS[config.solver]
         self.step_parts: dict[str, float] = {}
         self._goal_latent: torch.Tensor | None = None
+        self._goal_image: torch.Tensor | None = None
+        self._observation: np.ndarray | None = None
         self._goal_mapped: np.ndarray | None = None
         self._plan: torch.Tensor | None = None
 
@@ -134,6 +152,7 @@ class Planner:
     def reset(self, goal_image: np.ndarray) -> None:
         """Start an episode towards the goal observation (an image of the model's
         ``observation_shape``: ``(1, 100, 100)`` on a maze, ``(3, 84, 84)`` on the arm)."""
+        self._goal_image = torch.as_tensor(np.asarray(goal_image)[None])
         self._goal_latent = self._encode(goal_image)
         self._goal_mapped = self._mapped(self._goal_latent)
         self._goal_mapped_tensor = torch.as_tensor(self._goal_mapped[None]).float()
@@ -147,6 +166,7 @@ class Planner:
             raise RuntimeError("call reset(goal_image) before act()")
         begin = time.perf_counter()
         latent = self._encode(observation)
+        self._observation = observation
         mapped = self._mapped(latent)
         encoded = time.perf_counter()
         finish = self._finish(latent, mapped)
@@ -157,16 +177,13 @@ class Planner:
             return finish
         # The finish rule's check counts as solving, so that "search" is the graph search alone.
         searching = time.perf_counter()
-        target = self._goal_mapped
-        if self.levels > 1 and self.hierarchy is not None:
-            target = self.hierarchy.waypoint(mapped, target, self.levels, self.config)
+        target = self._waypoint(mapped)
         searched = time.perf_counter()
         if self.cost == "acro" or self._in_goal_cluster(mapped, "phi_target"):
             cost: Cost = AcroCost(self._goal_latent)
         else:
             cost = PclastCost(self.model, torch.as_tensor(target, dtype=torch.float32))
-        objective = latent_objective(self.forward_model, latent, cost)
-        plan = self.solve(objective, self.config, self.generator, self._plan)
+        plan = self.solve(self._objective(latent, cost), self.config, self.generator, self._plan)
         solved = time.perf_counter()
         self.step_parts = {
             "encode": encoded - begin,
@@ -177,6 +194,16 @@ class Planner:
         self._plan = torch.cat([plan[1:], plan[-1:]])
         return plan[0].double().numpy()
 
+    def _waypoint(self, mapped: np.ndarray) -> np.ndarray:
+        """The high level's target in ψ-space: the n-level waypoint, or the goal itself."""
+        if self.levels > 1 and self.hierarchy is not None:
+            return self.hierarchy.waypoint(mapped, self._goal_mapped, self.levels, self.config)
+        return self._goal_mapped
+
+    def _objective(self, latent: torch.Tensor, cost: Cost) -> Objective:
+        """What the low-level solver minimises: ``cost`` of δ's rollout from ``latent``."""
+        return latent_objective(self.forward_model, latent, cost)
+
     def _in_goal_cluster(self, mapped: np.ndarray, finish: str) -> bool:
         """The official code's trigger: the current state is in the goal's finest cluster."""
         if self.config.finish != finish or self.hierarchy is None:
@@ -184,15 +211,27 @@ class Planner:
         finest = self.hierarchy.levels[0]
         return bool(finest.assign(np.stack([mapped, self._goal_mapped]))[0] == self._goal_cluster)
 
-    @torch.no_grad()
     def _finish(self, latent: torch.Tensor, mapped: np.ndarray) -> np.ndarray | None:
         """The inverse-model last step, when ψ rates the goal reachable (P(y = 1) > ½, eq. 3)."""
-        if self.config.finish != "inverse" or self._goal_latent is None:
+        if self.config.finish not in ("inverse", "landing") or not self._reachable(mapped):
             return None
-        here, goal = torch.as_tensor(mapped[None]).float(), self._goal_mapped_tensor
-        if self.model.map.logit(here, goal).item() <= 0.0:
-            return None
-        action, _ = self.one_step(
-            latent[None], self._goal_latent[None], torch.ones(1, dtype=torch.long)
-        )
+        return self._inverse_action(latent)
+
+    @torch.no_grad()
+    def _reachable(self, mapped: np.ndarray) -> bool:
+        """ψ's reachability test of eq. 3: P(y = 1 | ψ(ŝ_t), ψ(ŝ*)) > ½."""
+        here = torch.as_tensor(mapped[None]).float()
+        return self.model.map.logit(here, self._goal_mapped_tensor).item() > 0.0
+
+    @torch.no_grad()
+    def _inverse_action(self, latent: torch.Tensor) -> np.ndarray:
+        """The last step's action, inside the action box: the landing model's on the two
+        images, or the one-step inverse model's f(φ(x_t), φ(x_goal))."""
+        if self.landing is not None:
+            here = torch.as_tensor(np.asarray(self._observation)[None])
+            action = self.landing(here, self._goal_image)
+        else:
+            action, _ = self.one_step(
+                latent[None], self._goal_latent[None], torch.ones(1, dtype=torch.long)
+            )
         return action[0].double().numpy().clip(-MAX_ACTION, MAX_ACTION)

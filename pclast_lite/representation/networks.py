@@ -367,3 +367,6 @@ class RefinedNetworks:
     one_step_inverse: InverseModel
     log: dict[str, list[dict[str, float]]] = field(default_factory=dict)
     seconds: float = 0.0
+    landing: nn.Module | None = None
+    """The landing model of ``PlannerConfig(finish="landing")``
+    (:class:`~pclast_lite.representation.landing.LandingModel`), when the planner uses it."""

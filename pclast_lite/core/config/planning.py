@@ -48,7 +48,7 @@ SOLVER_NAMES = ("cem", "adam")
 
 PLANNER_CHOICES: dict[str, tuple[str, ...]] = {
     "networks": ("joint", "refined"),
-    "finish": ("none", "phi_target", "inverse"),
+    "finish": ("none", "phi_target", "inverse", "landing"),
     "waypoints": ("centroid", "state"),
     "refinement": ("paper", "corridor"),
     "search": ("dijkstra", "table"),
@@ -96,7 +96,9 @@ class PlannerConfig(_Config):
     """The last step: ``none`` (the paper: the same cost to the end), ``phi_target`` (the
     official code: once in the goal's finest cluster, the cost is ‖ŝ − φ(x_goal)‖²) or
     ``inverse`` (once ψ rates the goal reachable, P(y = 1) > ½ of eq. 3, the action is the
-    one-step inverse model's f(φ(x_t), φ(x_goal)))."""
+    one-step inverse model's f(φ(x_t), φ(x_goal))) or ``landing`` (the same test, and the
+    action of the landing model, which has its own encoder for this one step:
+    :mod:`pclast_lite.representation.landing`; needs ``networks = "refined"``)."""
 
     waypoints: str = "centroid"
     """A cluster's waypoint: its ``centroid`` (the paper) or the ψ of its walk ``state`` nearest
@@ -141,6 +143,11 @@ class PlannerConfig(_Config):
             )
         _positive_float("init_std", self.init_std)
         _positive_float("adam_lr", self.adam_lr)
+        if self.finish == "landing" and self.networks != "refined":
+            raise ValueError(
+                "finish='landing' needs networks='refined' (the landing model comes with the "
+                f"refitted networks); got networks={self.networks!r}"
+            )
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """The representation stages' configurations: the walk (:class:`DataConfig`), the networks
 (:class:`ModelConfig`), their joint training (:class:`TrainConfig`), the probe
-(:class:`ProbeConfig`), δ and f₁ refitted on a frozen φ (:class:`RefineConfig`) and ψ refitted
-(:class:`MapFitConfig`).
+(:class:`ProbeConfig`), δ and f₁ refitted on a frozen φ (:class:`RefineConfig`), the landing
+model of the planner's last step (:class:`LandingConfig`) and ψ refitted (:class:`MapFitConfig`).
 """
 
 from __future__ import annotations
@@ -234,6 +234,39 @@ class RefineConfig(_Config):
             )
         _positive_int("log_every", self.log_every)
         _non_negative_int("seed", self.seed)
+        _positive_float("lr", self.lr)
+
+
+@dataclass(frozen=True)
+class LandingConfig(_Config):
+    """The landing model of the planner's last step (:mod:`pclast_lite.representation.landing`):
+    its own compact encoder and an inverse head, trained on the planning walk (beyond the paper).
+    """
+
+    steps: int = 5000
+    """Adam steps on the walk's transitions."""
+
+    batch_size: int = 512
+    """Transitions per step."""
+
+    lr: float = 1e-3
+    """Initial learning rate; it decays to 0 on a cosine."""
+
+    latent_dim: int = 64
+    """Width of the landing encoder's code (φ's is 256)."""
+
+    hidden_dim: int = 128
+    """Width of the landing encoder's first layer."""
+
+    head_hidden: int = 256
+    """Width of the inverse head's two hidden layers."""
+
+    log_every: int = 500
+    """Steps between two entries of the loss log."""
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "batch_size", "latent_dim", "hidden_dim", "head_hidden", "log_every"):
+            _positive_int(name, getattr(self, name))
         _positive_float("lr", self.lr)
 
 

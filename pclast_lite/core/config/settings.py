@@ -24,6 +24,7 @@ from pclast_lite.core.config.planning import (
 )
 from pclast_lite.core.config.representation import (
     DataConfig,
+    LandingConfig,
     MapFitConfig,
     ModelConfig,
     ProbeConfig,
@@ -81,6 +82,9 @@ class Settings:
 
     refine: RefineConfig = field(default_factory=RefineConfig)
     """δ and the one-step inverse model refitted on the planning models' frozen φ."""
+
+    landing: LandingConfig = field(default_factory=LandingConfig)
+    """The landing model of the planner's last step (``PlannerConfig(finish="landing")``)."""
 
     map_fit: MapFitConfig = field(default_factory=MapFitConfig)
     """Maps ψ refitted on the planning models' frozen φ (the ablations)."""
