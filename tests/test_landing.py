@@ -82,8 +82,16 @@ def test_it_is_cached_per_walk_config_and_seed(tmp_cache):
     again = get_landing(OPEN, 0, settings)
     for a, b in zip(first.state_dict().values(), again.state_dict().values(), strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
-    get_landing(OPEN, 1, settings)
-    assert len(list((tmp_cache / "refined").glob("open-landing-*.pt"))) == 2
+    wider = dataclasses.replace(TINY, latent_dim=9)
+    other_walk = pl.DataConfig(2000, seed=1)
+    for changed in (
+        settings,
+        dataclasses.replace(settings, landing=wider),
+        dataclasses.replace(settings, planning_data=other_walk),
+    ):
+        get_landing(OPEN, 1 if changed is settings else 0, changed)
+    # a new file for a new seed, a new config and a new walk
+    assert len(list((tmp_cache / "refined").glob("open-landing-*.pt"))) == 4
     with pytest.raises(ValueError, match="training_seed"):
         get_landing(OPEN, -1, settings)
 

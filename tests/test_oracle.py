@@ -64,11 +64,16 @@ def test_a_goal_tree_path_is_free_and_ends_at_the_goal():
 
 
 def test_reach_is_the_goal_once_it_is_one_action_away():
-    tree = oracle(HALLWAY).goal_tree(np.array([0.3, 0.3]))
+    geodesic = oracle(HALLWAY)
+    tree = geodesic.goal_tree(np.array([0.3, 0.3]))
     np.testing.assert_array_equal(tree.reach(np.array([0.4, 0.35])), [0.3, 0.3])
-    far = tree.reach(np.array([0.8, 0.3]))
-    assert np.max(np.abs(far - [0.8, 0.3])) <= MAX_ACTION
-    assert not np.array_equal(far, [0.3, 0.3])
+    start = np.array([0.8, 0.3])
+    far = tree.reach(start)
+    assert geodesic.one_step(start, far)[0] and not np.array_equal(far, [0.3, 0.3])
+    # the farthest reachable point: the path's next point is beyond one action
+    path = tree.path(start)
+    index = next(i for i, p in enumerate(path) if np.array_equal(p, far))
+    assert not geodesic.one_step(start, path[index + 1])[0]
 
 
 def test_the_oracle_agent_solves_every_pair_within_the_budget():
@@ -90,10 +95,20 @@ def test_true_reach_and_last_step_land_within_the_radius_from_a_tenth_away(tiny_
     np.testing.assert_allclose(episode.positions[-1], goal, atol=1e-12)
 
 
-def test_the_learned_inverse_step_alone_does_not_land_there(tiny_model):
+def test_the_true_reach_test_takes_the_inverse_models_step_only_within_reach(tiny_model):
     planner = OraclePlanner(tiny_model, SMALL, OPEN, ("reach",), refined=_refined(tiny_model))
-    episode = run_episode(planner, OPEN, np.array([0.3, 0.4]), np.array([0.37, 0.47]), budget=1)
-    assert not episode.success
+    near, far = np.array([0.37, 0.47]), np.array([0.8, 0.9])
+    for goal, finishes in ((near, True), (far, False)):
+        image = render_observations(goal[None])[0]
+        planner.reset(image)
+        planner.observe_state(np.array([0.3, 0.4]), goal)
+        here = render_observations(np.array([[0.3, 0.4]]))[0]
+        action = planner.act(here)
+        # the finish branch skips the graph search and its action is f₁'s
+        assert (planner.step_parts["search"] == 0.0) == finishes
+        if finishes:
+            expected = planner._inverse_action(planner._encode(here))
+            np.testing.assert_array_equal(action, expected)
 
 
 def test_true_dynamics_score_the_simulated_next_observation(tiny_model):
@@ -103,12 +118,18 @@ def test_true_dynamics_score_the_simulated_next_observation(tiny_model):
     planner.observe_state(position, goal)
     target = torch.randn(tiny_model.config.map_dim)
     cost = PclastCost(tiny_model, target)
-    actions = torch.tensor([[[0.2, 0.0]], [[-0.1, 0.05]], [[0.0, -0.2]]])
+    # two steps each, so that the walk must chain them (the second starts where the first ended)
+    actions = torch.tensor(
+        [[[0.2, 0.0], [0.2, 0.1]], [[-0.1, 0.05], [0.0, 0.2]], [[0.0, -0.2], [0.2, -0.2]]]
+    )
     got = planner._objective(torch.zeros(tiny_model.config.latent_dim), cost)(actions)
-    moves = np.clip(actions[:, 0].double().numpy(), -MAX_ACTION, MAX_ACTION)
-    nexts = np.stack([HALLWAY.step(position, move) for move in moves])
-    latents = torch.as_tensor(tiny_model.encode_positions(nexts)).float()[:, None]
-    torch.testing.assert_close(got, cost(latents))
+    moves = np.clip(actions.double().numpy(), -MAX_ACTION, MAX_ACTION)
+    visited = []
+    for first, second in moves:
+        after = HALLWAY.step(position, first)
+        visited.append([after, HALLWAY.step(after, second)])
+    latents = tiny_model.encode_positions(np.array(visited).reshape(-1, 2))
+    torch.testing.assert_close(got, cost(torch.as_tensor(latents).float().view(3, 2, -1)))
 
 
 def test_the_true_geodesic_waypoint_is_one_action_along_the_path(tiny_model):
@@ -138,8 +159,12 @@ def test_bad_truths_and_a_missing_state_are_refused(tiny_model):
     assert check_truths(TRUTHS) == TRUTHS
     with pytest.raises(ValueError, match="unknown truths"):
         check_truths(["dynamics", "telepathy"])
-    with pytest.raises(ValueError, match="not the string"):
+    with pytest.raises(ValueError, match="collection"):
         check_truths("dynamics")
+    with pytest.raises(ValueError, match="collection"):
+        check_truths(None)
+    with pytest.raises(ValueError, match="finish='inverse'"):
+        OraclePlanner(tiny_model, PlannerConfig.paper(), OPEN, ["last_step"])
     with pytest.raises(ValueError, match="solver='cem'"):
         OraclePlanner(tiny_model, PlannerConfig.paper(solver="adam"), OPEN, ["dynamics"])
     planner = OraclePlanner(tiny_model, SMALL, OPEN, ["reach"], refined=_refined(tiny_model))

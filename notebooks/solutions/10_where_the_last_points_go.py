@@ -59,9 +59,9 @@ def exercise_1(settings: pl.Settings) -> dict[str, object]:
 
     The true geodesic row with ``lookahead`` 1 (the notebook's), 2 and 3, against the default
     (the abstract graph's waypoint), on the same pairs. Whether a farther waypoint lets the
-    truth's high level beat the abstract graph is what the success rates answer (on Hallway,
-    seed 0, 100 pairs, the notebook's row with lookahead 1 does worse than the default). Asserted:
-    every planner ran every pair.
+    truth's high level beat the abstract graph is what the success rates answer (the notebook's
+    row, with lookahead 1, is below the default). Asserted: every rate is a whole number of the
+    pairs' episodes.
     """
     model, refined, hierarchy, pairs = _planning(settings)
     levels = len(hierarchy.levels) + 1
@@ -74,7 +74,8 @@ def exercise_1(settings: pl.Settings) -> dict[str, object]:
             model, settings.planner, MAZE, ("geodesic",), **common, lookahead=ahead
         )
         out[f"true geodesic, {ahead} ahead"] = _success(planner, pairs)
-    assert all(0.0 <= rate <= 100.0 for rate in out.values()), out
+    step = 100.0 / len(pairs.starts)
+    assert all(np.isclose(rate / step, round(rate / step)) for rate in out.values()), out
     return out
 
 

@@ -115,7 +115,7 @@ def symmetric_graph(src: np.ndarray, dst: np.ndarray, weight: np.ndarray) -> csr
     )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class GoalTree:
     """Every node's shortest grid path to one goal (one Dijkstra search from the goal).
 
@@ -153,8 +153,9 @@ class GoalTree:
             return self.goal.copy()
         ahead = path[1:]
         ok = self.oracle.one_step(np.repeat(start, len(ahead), axis=0), ahead)
-        # The first node is the anchor, which is always reachable; stop at the first miss, so
-        # that the chosen point never skips past a wall end the path turns around.
+        # Stop at the first miss, so that the chosen point never skips past a wall end the path
+        # turns around. The anchor is seen without crossing a wall but may be closer to one than
+        # the agent's radius: then it is still the target, and the maze stops the move short.
         misses = np.flatnonzero(~ok)
         last = (misses[0] if len(misses) else len(ahead)) - 1
         return ahead[max(last, 0)].copy()

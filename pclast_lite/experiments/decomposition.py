@@ -6,12 +6,14 @@ with the same step budgets as notebook 05's planner rows; ``... status`` counts 
 Each row of :data:`ROWS` is the default n-level planner (``Settings.planner``, every level of
 ``Settings.abstraction``) with the parts it names taken from the truth
 (:mod:`pclast_lite.planning.oracle`), except ``oracle``, which has no learned part at all: a
-row's success minus the default's is what that part costs. :data:`FIX_ROWS` are learned
+row's success minus the default's is what that part costs, against the truth's version of it
+(the true geodesic's waypoint is one action ahead, where the abstract graph's is a cluster
+ahead, so that row also measures how far ahead a waypoint should be). :data:`FIX_ROWS` are learned
 changes to the default measured beside them (the landing model of
 :mod:`pclast_lite.representation.landing`).
 
 Every record also keeps, per row, the closest approach and the final distance (pixels) of each
-near miss, which notebook 04 draws. Records, resumption and failure isolation are
+near miss, which notebook 10 draws. Records, resumption and failure isolation are
 :mod:`pclast_lite.experiments.runner`'s; one run (a maze and a seed) writes
 ``results/10_decomposition/<run-id>.json``.
 """
@@ -33,16 +35,17 @@ from pclast_lite.data.maze import TransitionDataset, get_dataset
 from pclast_lite.envs.maze import PRESETS, Maze
 from pclast_lite.evaluation.harness import (
     Agent,
+    Episode,
     EvaluationSet,
     evaluate,
     evaluation_set,
     mean_and_standard_error,
-    outcome,
 )
 from pclast_lite.experiments.cli import grid_command
 from pclast_lite.experiments.planner_rows import (
     LONG_BUDGET,
     OUTCOME_KEYS,
+    failure_classes,
     planner_networks,
     summarize_row,
 )
@@ -191,7 +194,7 @@ def row_agent(
 
 
 def near_miss_distances(
-    episodes: list[Any], pairs: EvaluationSet, classes: list[str]
+    episodes: list[Episode], pairs: EvaluationSet, classes: list[str]
 ) -> dict[str, list[float]]:
     """Closest approach and final distance to the goal (pixels) of each near miss."""
     closest, final = [], []
@@ -224,11 +227,10 @@ def score_decomposition(
         agent = row_agent(row, model, refined, hierarchy, maze, settings, seed)
         episodes, timing = evaluate(agent, long)
         truths = ROWS.get(row, ())
-        learned_graph = truths is not None and "geodesic" not in truths
-        standard, summary = summarize_row(
-            episodes, pairs, model, hierarchy if learned_graph else None
-        )
-        classes = [outcome(e, g, maze) for e, g in zip(standard, pairs.goals, strict=True)]
+        graph = hierarchy if truths is not None and "geodesic" not in truths else None
+        standard, summary = summarize_row(episodes, pairs, model, graph)
+        # The classes near_miss_rate counts, so that the distances are of the same episodes.
+        classes = failure_classes(standard, pairs, model, graph)
         out[row] = {key: summary[key] for key in SUMMARY_KEYS}
         out[row]["seconds"] = timing["seconds"]
         out[row].update(near_miss_distances(standard, pairs, classes))

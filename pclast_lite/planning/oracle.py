@@ -2,7 +2,7 @@
 
 The default planner is learned end to end: φ encodes, ψ measures, δ predicts and the abstract
 graph plans. An :class:`OraclePlanner` swaps chosen parts for the maze's ground truth on the same
-harness and pairs, so that the success each part costs is read off as a row (notebook 05):
+harness and pairs, so that the success each part costs is read off as a row (notebook 10):
 
 * ``dynamics``: every candidate action sequence is simulated from the true position by the maze
   itself, and its cost is taken on φ of the observations it would produce, instead of on δ's
@@ -47,8 +47,8 @@ TRUTHS = ("dynamics", "reach", "last_step", "geodesic")
 
 def check_truths(truths: Iterable[str]) -> tuple[str, ...]:
     """``truths`` as a tuple in :data:`TRUTHS` order; a ValueError names any unknown one."""
-    if isinstance(truths, str):
-        raise ValueError(f"truths must be a collection of {TRUTHS}, not the string {truths!r}")
+    if isinstance(truths, str) or not isinstance(truths, Iterable):
+        raise ValueError(f"truths must be a collection of {TRUTHS}; got {truths!r}")
     chosen = set(truths)
     unknown = sorted(chosen - set(TRUTHS))
     if unknown:
@@ -140,6 +140,13 @@ class OraclePlanner(Planner):
             raise ValueError(f"lookahead must be a positive int (actions); got {lookahead!r}")
         self.lookahead = lookahead
         """Actions ahead along the true path the ``geodesic`` waypoint lies (default 1)."""
+        finishing = {"reach", "last_step"} & set(self.truths)
+        if finishing and config.finish not in ("inverse", "landing"):
+            # The truths replace a learned last step; without one they would add a rule too.
+            raise ValueError(
+                f"the {sorted(finishing)} truths replace the planner's last step, so they need "
+                f"finish='inverse' or 'landing'; got finish={config.finish!r}"
+            )
         if "dynamics" in self.truths and config.solver != "cem":
             raise ValueError(
                 f"the 'dynamics' truth needs solver='cem' (the maze's simulation has no "

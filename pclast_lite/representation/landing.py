@@ -1,11 +1,10 @@
 """The landing model: a one-step inverse model with its own encoder, for the planner's last step.
 
-The gap decomposition (notebook 05) finds most of the default planner's missing points in its last
-step: given the true last action, at the moment ψ's own test (eq. 3) says the goal is reachable,
-the near misses are gone. The refitted f₁ (:mod:`pclast_lite.representation.refine`) reads φ,
-and φ does not tell apart pixels a few steps of 0.01 from each other (its probe floor is about
-2.3 px, the goal radius 3 px): three pixels from the goal f₁ answers "no move" and the episode
-stalls there, or it overshoots back and forth around the goal.
+The gap decomposition (notebook 10) finds most of the default planner's missing points in its
+last step: with the true last action, taken when ψ's own test (eq. 3) says the goal is
+reachable, most near misses finish. The refitted f₁ (:mod:`pclast_lite.representation.refine`)
+reads φ, and φ does not resolve the last few pixels (0.01 each; the goal radius is 3): near the
+goal f₁ can answer "no move", and the episode stalls there, or overshoot back and forth.
 
 The landing model keeps every learned piece but learns its own code of the image for this one
 job: an encoder ``e`` (the compact encoder, smaller) and a head ``g`` trained end to end on the
