@@ -84,7 +84,11 @@ def _maze_model(maze: str) -> Artifact:
         return probe_rmse(model.probe_positions(model.encode_positions(fresh)), fresh)
 
     return Artifact(
-        f"{maze}-model", ("01", "02", "03", "04", "05", "06", "09"), build, metric, "probe RMSE, px"
+        f"{maze}-model",
+        ("01", "02", "03", "04", "05", "06", "09", "10"),
+        build,
+        metric,
+        "probe RMSE, px",
     )
 
 
@@ -106,7 +110,7 @@ def _maze_refits(maze: str) -> Artifact:
         return float(errors.open_loop[-1])
 
     return Artifact(
-        f"{maze}-refits", ("04", "05", "06"), build, metric, "δ's 10-step open-loop error, px"
+        f"{maze}-refits", ("04", "05", "06", "10"), build, metric, "δ's 10-step open-loop error, px"
     )
 
 

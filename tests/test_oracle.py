@@ -237,3 +237,13 @@ def test_the_table_averages_seeds_and_pairs_each_row_with_its_seeds_default():
     assert table["oracle", "hallway"]["points"] == (15.0, 5.0)
     assert table["default", "hallway"]["points"] == (0.0, 0.0)
     assert table["true dynamics", "hallway"]["points"] == (-35.0, 5.0)
+
+
+def test_the_command_line_counts_records_and_refuses_bad_flags(capsys):
+    assert decomposition.main(["status", "--profile", "full"]) == 0
+    out = capsys.readouterr().out
+    assert "10_decomposition" in out and "hallway" in out
+    for argv in (["status", "--seeds", "-1"], ["status", "--mazes", "arm"], ["nope"]):
+        with pytest.raises(SystemExit) as stop:
+            decomposition.main(argv)
+        assert stop.value.code == 2, argv
