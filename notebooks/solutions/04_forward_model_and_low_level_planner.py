@@ -181,10 +181,7 @@ class TriggeredPlanner(pl.Planner):
             here, goal = finest.assign(np.stack([mapped, self._goal_mapped]))
             if here != goal:
                 return None
-        action, _ = self.one_step(
-            latent[None], self._goal_latent[None], torch.ones(1, dtype=torch.long)
-        )
-        return action[0].double().numpy().clip(-MAX_ACTION, MAX_ACTION)
+        return self._inverse_action(latent)
 
 
 def across_wall_pairs(settings: pl.Settings, count: int) -> harness.EvaluationSet:
