@@ -247,3 +247,13 @@ def test_the_command_line_counts_records_and_refuses_bad_flags(capsys):
         with pytest.raises(SystemExit) as stop:
             decomposition.main(argv)
         assert stop.value.code == 2, argv
+
+
+def test_near_misses_are_pooled_over_every_record():
+    metrics = {
+        ("hallway", 0): {"default": {"closest_px": [3.5], "final_px": [4.0]}},
+        ("rooms", 1): {"default": {"closest_px": [5.0, 6.0], "final_px": [5.0, 9.0]}},
+    }
+    pooled = decomposition.pooled_near_misses(metrics, "default")
+    np.testing.assert_array_equal(pooled["closest_px"], [3.5, 5.0, 6.0])
+    np.testing.assert_array_equal(pooled["final_px"], [4.0, 5.0, 9.0])

@@ -276,13 +276,25 @@ def decomposition_table(
     error over seeds of :data:`TABLE_KEYS` and of ``points``, the row's success minus the
     default's on the same seed (the points that part costs)."""
     mazes = sorted({maze for maze, _ in metrics}, key=list(PRESETS).index)
-    rows = [*ROWS, *FIX_ROWS]
+    by_maze = {
+        maze: [m for (name, _), m in sorted(metrics.items()) if name == maze] for maze in mazes
+    }
     out = {}
-    for row in rows:
-        for maze in mazes:
-            runs = [m for (name, _), m in sorted(metrics.items()) if name == maze]
+    for row in (*ROWS, *FIX_ROWS):
+        for maze, runs in by_maze.items():
             cell = {key: mean_and_standard_error([r[row][key] for r in runs]) for key in TABLE_KEYS}
             gains = [r[row]["success_rate"] - r["default"]["success_rate"] for r in runs]
             cell["points"] = mean_and_standard_error(gains)
             out[row, maze] = cell
     return out
+
+
+def pooled_near_misses(
+    metrics: dict[tuple[str, int], dict[str, dict[str, Any]]], row: str
+) -> dict[str, np.ndarray]:
+    """The closest approach and final distance (pixels) of every near miss of ``row``, pooled
+    over the records' ``rows`` keyed by (maze, seed)."""
+    return {
+        kind: np.concatenate([rows[row][kind] for rows in metrics.values()])
+        for kind in ("closest_px", "final_px")
+    }

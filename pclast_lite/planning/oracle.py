@@ -35,11 +35,12 @@ import torch
 from pclast_lite.core.config.planning import PlannerConfig
 from pclast_lite.envs.geometry import GeodesicOracle, GoalTree, oracle
 from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze
-from pclast_lite.envs.observation import GRID_SIZE, pixel_center, position_to_index
+from pclast_lite.envs.observation import position_to_index
 from pclast_lite.planning.hierarchy import Hierarchy
 from pclast_lite.planning.low_level import Cost, Objective
 from pclast_lite.planning.planner import Planner
 from pclast_lite.representation.networks import PclastModel, RefinedNetworks
+from pclast_lite.representation.refine import pixel_latents
 
 TRUTHS = ("dynamics", "reach", "last_step", "geodesic")
 """The parts an :class:`OraclePlanner` can take from the truth (see the module docstring)."""
@@ -60,11 +61,9 @@ class PixelTable:
     """φ and ψ∘φ of the observation of every pixel: exact, since observations are one-hot."""
 
     def __init__(self, model: PclastModel) -> None:
-        rows, cols = np.divmod(np.arange(GRID_SIZE * GRID_SIZE), GRID_SIZE)
-        latents = model.encode_positions(pixel_center(rows, cols))
-        self.latents = torch.as_tensor(latents, dtype=torch.float32)
+        self.latents = pixel_latents(model).float().cpu()
         """φ of each pixel's observation ``(10000, latent_dim)``, by flat pixel index."""
-        self.mapped = model.map_latents(latents).astype(np.float64)
+        self.mapped = model.map_latents(self.latents.numpy()).astype(np.float64)
         """ψ∘φ of each pixel's observation ``(10000, map_dim)``."""
 
     def mapped_at(self, position: np.ndarray) -> np.ndarray:
