@@ -4,10 +4,10 @@ Each run clones the repository's last commit into a temporary folder and runs ``
 (a fresh virtual environment from ``environment.txt``, an empty cache, lint, then the README's
 test command), as CI does on a clean clone. ``--busy`` runs it beside a CPU-bound process
 spinning on one core, as on a laptop doing something else. Each run appends to
-``results/test_command.json``: the commit, wall seconds in all, pytest's own seconds and test
-counts (from its JUnit report), the peak memory of the largest process, whether it ran beside a
-busy process, its exit status and the host facts. The README's and docs' test-command times are
-read from there.
+``results/test_command.json``: the commit, wall seconds in all, pytest's own seconds, test
+counts and the slowest items (from its JUnit report), the peak memory of the largest process,
+whether it ran beside a busy process, its exit status and the host facts. The README's and
+docs' test-command times are read from there.
 
 This is a tool, not library: it takes as long as the test command itself, per run.
 """
@@ -32,6 +32,8 @@ from pclast_lite.core.io import write_json
 ROOT = Path(__file__).resolve().parents[1]
 BUSY_LOOP = "while True: pass"
 """What the competing process runs: one core's worth of pure-Python work."""
+SLOWEST = 20
+"""How many of the slowest test items a run's entry lists: where to look to make it shorter."""
 
 
 def results_path() -> Path:
@@ -46,6 +48,18 @@ def _junit_counts(path: Path) -> dict[str, float]:
     counts: dict[str, float] = {key: sum(int(s.get(key, 0)) for s in suites) for key in keys}
     counts["pytest_seconds"] = round(sum(float(s.get("time", 0.0)) for s in suites), 1)
     return counts
+
+
+def _slowest(path: Path, n: int = SLOWEST) -> list[list[Any]]:
+    """The ``n`` slowest test items of a JUnit report, as ``[item id, seconds]``, slowest first.
+
+    Strict nbval makes a notebook's cells the items, so a slow notebook shows as its cells."""
+    cases = ElementTree.parse(path).getroot().iter("testcase")
+    timed = [
+        (f"{c.get('classname', '')}::{c.get('name', '')}", float(c.get("time", 0))) for c in cases
+    ]
+    timed.sort(key=lambda item: -item[1])
+    return [[name, round(seconds, 1)] for name, seconds in timed[:n]]
 
 
 def time_once(busy: bool) -> dict[str, Any]:
@@ -82,6 +96,7 @@ def time_once(busy: bool) -> dict[str, Any]:
             "wall_seconds": round(wall, 1),
             "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024),
             **(_junit_counts(junit) if junit.is_file() else {}),
+            "slowest": _slowest(junit) if junit.is_file() else [],
             "versions": versions(),
         }
         if status != 0:

@@ -23,6 +23,21 @@ def test_junit_counts_are_read_from_the_report(tmp_path):
     }
 
 
+def test_the_slowest_items_are_listed_slowest_first(tmp_path):
+    path = tmp_path / "junit.xml"
+    path.write_text(
+        '<testsuites><testsuite name="pytest" tests="3" time="9">'
+        '<testcase classname="tests.test_a" name="fast" time="0.5"/>'
+        '<testcase classname="notebooks/05.ipynb" name="Cell 3" time="7.04"/>'
+        '<testcase classname="tests.test_b" name="mid" time="1.5"/>'
+        "</testsuite></testsuites>"
+    )
+    assert testtime._slowest(path, 2) == [
+        ["notebooks/05.ipynb::Cell 3", 7.0],
+        ["tests.test_b::mid", 1.5],
+    ]
+
+
 def test_each_run_is_appended_to_the_record(tmp_path, monkeypatch):
     monkeypatch.setattr(testtime, "results_path", lambda: tmp_path / "test_command.json")
     testtime.record({"status": 0, "wall_seconds": 1.0})
