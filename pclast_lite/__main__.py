@@ -13,20 +13,21 @@ from __future__ import annotations
 import importlib
 import sys
 
+GRID = "pclast_lite.experiments.cli"
+"""The module of the grids' shared command line (:data:`pclast_lite.experiments.cli.GRIDS`)."""
+
 COMMANDS: dict[str, tuple[str, str]] = {
-    "table1": ("pclast_lite.experiments.table1", "the Table 1 baselines sweep: run or status"),
-    "ablations": ("pclast_lite.experiments.ablations", "the ablation sweep: run or status"),
-    "decomposition": (
-        "pclast_lite.experiments.decomposition",
-        "the planner with parts replaced by the truth: run or status",
-    ),
+    "table1": (GRID, "the Table 1 baselines sweep: run, status or verify"),
+    "ablations": (GRID, "the ablation sweep: run, status or verify"),
+    "decomposition": (GRID, "the planner with parts replaced by the truth: run, status or verify"),
     "reproduce": ("pclast_lite.reproduce", "run the notebooks top to bottom and stamp them"),
     "bench": ("pclast_lite.bench", "the environment, CQL, thread, exo and arm benchmarks"),
     "pretrained": ("pclast_lite.pretrained", "the shipped models: list, pack or verify"),
     "docs": ("pclast_lite.reporting.docs", "render README.md and docs/*.md from the templates"),
     "testtime": ("pclast_lite.testtime", "time the test command on a clean clone, as CI runs it"),
 }
-"""Command name -> (module whose ``main(argv, prog)`` runs it, one-line description)."""
+"""Command name -> (module whose ``main(argv, prog)`` runs it, or :data:`GRID` for a grid, whose
+``grid_command(argv, prog, name)`` does; one-line description)."""
 
 USAGE = "usage: python -m pclast_lite {" + ",".join(COMMANDS) + "} [options]"
 
@@ -44,8 +45,11 @@ def main(argv: list[str] | None = None) -> int:
         got = f"unknown command {argv[0]!r}" if argv else "a command is required"
         print(f"{USAGE}\npython -m pclast_lite: error: {got}", file=sys.stderr)
         return 2
-    module = importlib.import_module(COMMANDS[argv[0]][0])
-    return module.main(argv[1:], prog=f"python -m pclast_lite {argv[0]}")
+    name, prog = argv[0], f"python -m pclast_lite {argv[0]}"
+    module = importlib.import_module(COMMANDS[name][0])
+    if COMMANDS[name][0] == GRID:
+        return module.grid_command(argv[1:], prog, name)
+    return module.main(argv[1:], prog=prog)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ import pytest
 import torch
 
 import pclast_lite as pl
+from pclast_lite.__main__ import main as command_line
 from pclast_lite.core import cache
 from pclast_lite.core.cache import write_checkpoint
 from pclast_lite.core.config.planning import AbstractionConfig, EvalConfig, PlannerConfig
@@ -243,13 +244,13 @@ def test_a_record_is_stale_once_its_model_is_trained_again(tmp_cache, tmp_path):
 
 def test_cli_status(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
-    assert ablations.main(["status", "--profile", "quick", "--studies", "clusters"]) == 0
+    assert command_line(["ablations", "status", "--profile", "quick", "--studies", "clusters"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == f"records in {ablations.results_folder(QUICK)}"
     assert [line.split()[:2] for line in lines[2:4]] == [["clusters", "8"], ["clusters", "32"]]
     assert lines[-1].split() == ["total", "0", "0", "0", "2"]
     with pytest.raises(SystemExit):
-        ablations.main(["run", "--jobs", "0"])
+        command_line(["ablations", "run", "--jobs", "0"])
 
 
 def test_committed_ablation_records_are_current():

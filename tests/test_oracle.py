@@ -7,6 +7,7 @@ import pytest
 import torch
 
 import pclast_lite as pl
+from pclast_lite.__main__ import main as command_line
 from pclast_lite.core.config.planning import AbstractionConfig, EvalConfig, PlannerConfig
 from pclast_lite.core.config.representation import LandingConfig
 from pclast_lite.core.config.settings import Settings
@@ -240,12 +241,12 @@ def test_the_table_averages_seeds_and_pairs_each_row_with_its_seeds_default():
 
 
 def test_the_command_line_counts_records_and_refuses_bad_flags(capsys):
-    assert decomposition.main(["status", "--profile", "full"]) == 0
+    assert command_line(["decomposition", "status", "--profile", "full"]) == 0
     out = capsys.readouterr().out
     assert "10_decomposition" in out and "hallway" in out
     for argv in (["status", "--seeds", "-1"], ["status", "--mazes", "arm"], ["nope"]):
         with pytest.raises(SystemExit) as stop:
-            decomposition.main(argv)
+            command_line(["decomposition", *argv])
         assert stop.value.code == 2, argv
 
 

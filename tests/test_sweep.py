@@ -8,6 +8,8 @@ import torch
 
 import pclast_lite.experiments.runner as runner
 import pclast_lite.experiments.table1 as table1
+from pclast_lite.__main__ import COMMANDS
+from pclast_lite.__main__ import main as command_line
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.device import run_parallel
 from pclast_lite.experiments.runner import RECORD_KEYS, is_finished, load_record, run_one, run_sweep
@@ -149,19 +151,19 @@ def test_a_changed_config_reruns(tmp_path, fake_execute, monkeypatch):
 def test_cli_status_and_run(tmp_path, fake_execute, monkeypatch, capsys):
     monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
     argv = ["--profile", "quick", "--methods", "ppo", "--representations", "acro"]
-    assert table1.main(["status", *argv]) == 0
+    assert command_line(["table1", "status", *argv]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[1].split() == ["row", "ok", "failed", "invalid", "missing"]
     assert lines[2].split()[-4:] == ["0", "0", "0", "1"] and lines[2].startswith("PPO + ACRO")
     assert lines[-1].split() == ["total", "0", "0", "0", "2"]
-    assert table1.main(["run", *argv]) == 0
+    assert command_line(["table1", "run", *argv]) == 0
     assert "2 of 2 runs ok" in capsys.readouterr().out
-    table1.main(["status", *argv])
+    command_line(["table1", "status", *argv])
     assert capsys.readouterr().out.splitlines()[-1].split() == ["total", "2", "0", "0", "0"]
     _, failing = fake_execute
     failing.add("ppo-acro-sparse-hallway-s0")
     (results_folder(QUICK) / "ppo-acro-sparse-hallway-s0.json").unlink()
-    assert table1.main(["run", *argv]) == 1
+    assert command_line(["table1", "run", *argv]) == 1
     assert "failed: ppo-acro-sparse-hallway-s0" in capsys.readouterr().err
 
 
@@ -178,7 +180,7 @@ def test_cli_status_and_run(tmp_path, fake_execute, monkeypatch, capsys):
 )
 def test_cli_usage_errors_exit_2_with_one_line(argv, message, capsys):
     with pytest.raises(SystemExit) as stop:
-        table1.main(argv)
+        command_line(["table1", *argv])
     assert stop.value.code == 2
     err = capsys.readouterr().err
     assert message in err.splitlines()[-1] and "Traceback" not in err
@@ -195,21 +197,21 @@ def test_one_command_line_dispatches_and_answers_help_at_once():
     )
     assert out.returncode == 0 and time.perf_counter() - start < 5.0
     assert all(name in out.stdout for name in ("table1", "ablations", "reproduce", "bench"))
-    assert (
-        "torch"
-        not in subprocess.run(
+    light = ["--help"] + [f"{name} --help" for name in COMMANDS if name != "bench"]
+    for argv in light:  # bench's --help loads its workloads (torch): the one heavy tool
+        loaded = subprocess.run(
             [
                 sys.executable,
                 "-c",
-                "import sys, runpy; sys.argv = ['x', '--help']\n"
+                f"import sys, runpy; sys.argv = ['x', *{argv.split()!r}]\n"
                 "try:\n    runpy.run_module('pclast_lite', run_name='__main__')\n"
-                "except SystemExit:\n    pass\nprint(' '.join(sys.modules))",
+                "except SystemExit:\n    pass\nprint(' '.join(sys.modules), file=sys.stderr)",
             ],
             capture_output=True,
             text=True,
             check=True,
-        ).stdout.split()
-    )
+        ).stderr.split()
+        assert "torch" not in loaded and "sklearn" not in loaded, argv
     for argv, code in (([], 2), (["sweep"], 2), (["table1", "--help"], 0)):
         done = subprocess.run([sys.executable, "-m", "pclast_lite", *argv], capture_output=True)
         assert done.returncode == code, (argv, done.stderr)

@@ -7,6 +7,7 @@ from types import SimpleNamespace
 import pytest
 
 import pclast_lite.experiments.table1 as table1
+from pclast_lite.__main__ import main as command_line
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.experiments.runner import read_record, run_sweep
 from pclast_lite.experiments.verify import checks_path, compare_records, verify_runs
@@ -76,7 +77,7 @@ def test_verify_of_a_run_without_a_record_is_a_usage_error(tmp_path, monkeypatch
     monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
     argv = ["verify", "--profile", "quick", "--methods", "ppo", "--representations", "acro"]
     with pytest.raises(SystemExit) as stop:
-        table1.main(argv)
+        command_line(["table1", *argv])
     assert stop.value.code == 2
     err = capsys.readouterr().err
     assert "verify compares committed records" in err.splitlines()[-1] and "Traceback" not in err
@@ -84,19 +85,19 @@ def test_verify_of_a_run_without_a_record_is_a_usage_error(tmp_path, monkeypatch
 
 def test_ids_narrow_the_grid_and_unknown_ids_are_usage_errors(grid, capsys):
     argv = ["status", "--profile", "quick", "--methods", "ppo", "--representations", "acro"]
-    assert table1.main([*argv, "--ids", grid[0].run_id]) == 0
+    assert command_line(["table1", *argv, "--ids", grid[0].run_id]) == 0
     assert capsys.readouterr().out.splitlines()[-1].split() == ["total", "1", "0", "0", "0"]
     with pytest.raises(SystemExit) as stop:
-        table1.main([*argv, "--ids", "ppo-acro-dense-rooms-s7"])
+        command_line(["table1", *argv, "--ids", "ppo-acro-dense-rooms-s7"])
     assert stop.value.code == 2
     assert "do not select" in capsys.readouterr().err
 
 
 def test_the_verify_command_reports_and_keeps_the_latest_check_of_each_record(grid, capsys):
     argv = ["verify", "--profile", "quick", "--methods", "ppo", "--representations", "acro"]
-    assert table1.main([*argv, "--ids", grid[0].run_id]) == 0
+    assert command_line(["table1", *argv, "--ids", grid[0].run_id]) == 0
     assert f"{grid[0].run_id}: reproduced" in capsys.readouterr().out
-    assert table1.main(argv) == 0
+    assert command_line(["table1", *argv]) == 0
     checks = json.loads(checks_path(QUICK).read_text())
     assert checks["profile"] == "quick" and sorted(checks["checks"]) == sorted(
         run.run_id for run in grid

@@ -41,10 +41,8 @@ from pclast_lite.core.config.studies import MAP_VARIANTS, STUDIES
 from pclast_lite.core.outputs import results_dir
 from pclast_lite.core.seeding import seed_everything
 from pclast_lite.data.maze import TransitionDataset, get_dataset
-from pclast_lite.envs.maze import PRESETS
 from pclast_lite.evaluation import metrics
 from pclast_lite.evaluation.harness import oracle as geodesic_oracle
-from pclast_lite.experiments.cli import grid_command
 from pclast_lite.experiments.planner_rows import planner_networks, score_rows
 from pclast_lite.experiments.runner import check_maze_and_seed
 from pclast_lite.representation.map_fit import get_fitted_map
@@ -327,16 +325,7 @@ def execute(run: AblationRun, settings: Settings, dataset: TransitionDataset) ->
 # ---------------------------------------------------------------------------------------------
 
 
-def _filters(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--studies", nargs="+", choices=STUDIES)
-    parser.add_argument("--mazes", nargs="+", choices=sorted(PRESETS))
-    parser.add_argument("--seeds", nargs="+", type=int)
-
-
-def main(argv: list[str] | None = None, prog: str = "python -m pclast_lite ablations") -> int:
-    """The ablation sweep's command line (``run`` or ``status``); its exit code."""
-
-    def runs_of(settings: Settings, args: argparse.Namespace) -> list[AblationRun]:
-        return ablation_runs(settings, args.studies, args.mazes, args.seeds)
-
-    return grid_command(argv, prog, __doc__.split("\n")[0], _filters, runs_of)
+def grid_runs(settings: Settings, args: argparse.Namespace) -> list[AblationRun]:
+    """The runs that ``python -m pclast_lite ablations``'s filters select (see
+    :mod:`pclast_lite.experiments.cli`)."""
+    return ablation_runs(settings, args.studies, args.mazes, args.seeds)

@@ -1,31 +1,95 @@
-"""The command line a grid shares (``python -m pclast_lite table1 | ablations``): ``run``,
-``status`` or ``verify``, the profile, the workers and the grid's own filters, with usage errors
-that exit 2."""
+"""The command line a grid shares (``python -m pclast_lite table1 | ablations | decomposition``):
+``run``, ``status`` or ``verify``, the profile, the workers and the grid's own filters, with usage
+errors that exit 2.
+
+The parsers import nothing heavy: a grid's module (and torch with it) is imported only once the
+arguments are parsed, so that ``--help`` and a usage error answer at once.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from pclast_lite.core.config.settings import PROFILES, Settings
-from pclast_lite.experiments.runner import RunSpec, print_status, run_and_report, status
+from pclast_lite.core.config.studies import STUDIES
+from pclast_lite.envs.maze import PRESETS
+
+ARM = "arm"
+"""The planar arm's name in Table 1's grid (a run's ``maze``)."""
+
+TABLE1_ENVIRONMENTS = (*sorted(PRESETS), ARM)
+"""Where Table 1's runs train: the preset mazes and the arm."""
 
 
-def grid_command(
-    argv: list[str] | None,
-    prog: str,
-    description: str,
-    add_filters: Callable[[argparse.ArgumentParser], None],
-    runs_of: Callable[[Settings, argparse.Namespace], list[RunSpec]],
-) -> int:
-    """The command line of a grid: ``run``, ``status`` or ``verify``, ``--profile``, ``--jobs``
-    and the grid's own filters (``add_filters``); ``runs_of`` builds the runs the arguments select.
+@dataclass(frozen=True)
+class Grid:
+    """One grid's command line."""
+
+    module: str
+    """The module whose ``grid_runs(settings, args)`` builds the runs the arguments select."""
+
+    description: str
+    """What ``--help`` says the grid is."""
+
+    filters: Callable[[argparse.ArgumentParser], None]
+    """Adds the grid's own filter options to the parser."""
+
+
+def _maze_and_seed_filters(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--mazes", nargs="+", choices=sorted(PRESETS))
+    parser.add_argument("--seeds", nargs="+", type=int)
+
+
+def _ablation_filters(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--studies", nargs="+", choices=STUDIES)
+    _maze_and_seed_filters(parser)
+
+
+def _table1_filters(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--methods", nargs="+", choices=("ppo", "cql", "rig"))
+    parser.add_argument("--representations", nargs="+", choices=("image", "acro", "pclast", "vae"))
+    parser.add_argument("--rewards", nargs="+", choices=("dense", "sparse", "none"))
+    parser.add_argument("--mazes", nargs="+", choices=TABLE1_ENVIRONMENTS, help="mazes, or arm")
+    parser.add_argument("--seeds", nargs="+", type=int)
+
+
+GRIDS: dict[str, Grid] = {
+    "table1": Grid(
+        "pclast_lite.experiments.table1",
+        "The Table 1 sweep: every model-free baseline row × environment × seed, as a resumable "
+        "grid.",
+        _table1_filters,
+    ),
+    "ablations": Grid(
+        "pclast_lite.experiments.ablations",
+        "The ablation sweep: what makes a latent plannable (paper §4.7, and a quasimetric map).",
+        _ablation_filters,
+    ),
+    "decomposition": Grid(
+        "pclast_lite.experiments.decomposition",
+        "Where the planner's last points go: the default n-level planner with parts replaced by "
+        "the truth.",
+        _maze_and_seed_filters,
+    ),
+}
+"""The grids by command name."""
+
+
+def grid_command(argv: list[str] | None, prog: str, name: str) -> int:
+    """The command line of grid ``name`` of :data:`GRIDS`: ``run``, ``status`` or ``verify``,
+    ``--profile``, ``--jobs``, ``--ids`` and the grid's own filters.
 
     A bad argument, or filters that select an invalid or empty grid, is a usage error: one line
     on stderr and exit code 2, never a traceback.
     """
+    grid = GRIDS[name]
     parser = argparse.ArgumentParser(
-        prog=prog, description=description, formatter_class=argparse.ArgumentDefaultsHelpFormatter
+        prog=prog,
+        description=grid.description,
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument(
         "command",
@@ -40,19 +104,21 @@ def grid_command(
         help="default: the current profile, as Settings.for_profile() reads it",
     )
     parser.add_argument("--jobs", type=int, default=1, help="parallel worker processes")
-    add_filters(parser)
+    grid.filters(parser)
     parser.add_argument(
         "--ids", nargs="+", metavar="RUN_ID", help="only these runs (their record files' names)"
     )
     args = parser.parse_args(argv)
     if args.jobs < 1:
         parser.error(f"--jobs must be at least 1; got {args.jobs}")
-    for name, value in vars(args).items():
+    for option, value in vars(args).items():
         if isinstance(value, list) and len(set(value)) != len(value):
-            parser.error(f"--{name} lists a value twice: {value}")
+            parser.error(f"--{option} lists a value twice: {value}")
     settings = Settings.for_profile(args.profile)
+    from pclast_lite.experiments.runner import print_status, run_and_report, status
+
     try:
-        runs = runs_of(settings, args)
+        runs = importlib.import_module(grid.module).grid_runs(settings, args)
     except ValueError as error:
         parser.error(str(error))
     if args.ids is not None:

@@ -41,7 +41,6 @@ from pclast_lite.evaluation.harness import (
     evaluation_set,
     mean_and_standard_error,
 )
-from pclast_lite.experiments.cli import grid_command
 from pclast_lite.experiments.planner_rows import (
     LONG_BUDGET,
     OUTCOME_KEYS,
@@ -251,18 +250,10 @@ def decomposition_runs(
     return runs
 
 
-def _filters(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--mazes", nargs="+", choices=sorted(PRESETS))
-    parser.add_argument("--seeds", nargs="+", type=int)
-
-
-def main(argv: list[str] | None = None, prog: str = "python -m pclast_lite decomposition") -> int:
-    """The decomposition's command line (``run`` or ``status``); its exit code."""
-
-    def runs_of(settings: Settings, args: argparse.Namespace) -> list[DecompositionRun]:
-        return decomposition_runs(settings, args.mazes, args.seeds)
-
-    return grid_command(argv, prog, __doc__.split("\n")[0], _filters, runs_of)
+def grid_runs(settings: Settings, args: argparse.Namespace) -> list[DecompositionRun]:
+    """The runs that ``python -m pclast_lite decomposition``'s filters select (see
+    :mod:`pclast_lite.experiments.cli`)."""
+    return decomposition_runs(settings, args.mazes, args.seeds)
 
 
 TABLE_KEYS = ("success_rate", "near_miss_rate", "spl")

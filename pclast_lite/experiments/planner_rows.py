@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from pclast_lite.core.config.base import expect_type
+from pclast_lite.core.config.planning import PLANNER_ROWS
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.device import run_parallel
 from pclast_lite.data.maze import TransitionDataset, get_dataset
@@ -37,16 +38,6 @@ from pclast_lite.representation.landing import get_landing
 from pclast_lite.representation.networks import PclastModel, RefinedNetworks
 from pclast_lite.representation.refine import get_refined
 from pclast_lite.representation.training import planning_model
-
-PLANNER_ROWS: dict[str, tuple[str, int]] = {
-    "low-level + ACRO cost": ("acro", 1),
-    "low-level + PCLaSt": ("pclast", 1),
-    "2-level + PCLaSt": ("pclast", 2),
-    "3-level + PCLaSt": ("pclast", 3),
-    "4-level + PCLaSt": ("pclast", 4),
-    "5-level + PCLaSt": ("pclast", 5),
-}
-"""The planner rows of paper Table 1 and §4.4: name -> (cost, levels n)."""
 
 LONG_BUDGET = 100
 """Every episode may run this long (or its harness budget, if larger); shorter budgets are

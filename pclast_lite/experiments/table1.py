@@ -31,9 +31,8 @@ from pclast_lite.core.outputs import results_dir
 from pclast_lite.core.seeding import seed_everything
 from pclast_lite.data.arm import ArmDataset, arm_dataset
 from pclast_lite.data.maze import TransitionDataset, get_dataset
-from pclast_lite.envs.maze import PRESETS
 from pclast_lite.evaluation.harness import arm_env, arm_pairs, evaluation_set
-from pclast_lite.experiments.cli import grid_command
+from pclast_lite.experiments.cli import ARM, TABLE1_ENVIRONMENTS
 from pclast_lite.experiments.runner import check_maze_and_seed
 from pclast_lite.representation.training import planning_model
 
@@ -55,12 +54,6 @@ TABLE1_ROWS: dict[str, tuple[str, str, str]] = {
 
 # Longest runs first, so that the workers finish at about the same time.
 _COST_RANK = {("ppo", "image"): 0, ("rig", "vae"): 1, ("rig", "acro"): 1, ("rig", "pclast"): 1}
-
-ARM = "arm"
-"""The planar arm's name in the grid (a :class:`Run`'s ``maze``)."""
-
-ENVIRONMENTS = (*sorted(PRESETS), ARM)
-"""Where Table 1's runs train: the preset mazes and the arm."""
 
 
 @dataclass(frozen=True)
@@ -89,7 +82,7 @@ class Run:
             raise ValueError(
                 f"(method, representation, reward) {row} is not a Table 1 row; accepted: {accepted}"
             )
-        check_maze_and_seed(self.maze, self.seed, ENVIRONMENTS)
+        check_maze_and_seed(self.maze, self.seed, TABLE1_ENVIRONMENTS)
 
     @property
     def run_id(self) -> str:
@@ -265,20 +258,9 @@ def _execute_arm(run: Run, settings: Settings, dataset: ArmDataset) -> dict[str,
     return {"metrics": {**summary, **extra}, "curve": curve.to_dict(), "curve_unit": unit}
 
 
-def _filters(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--methods", nargs="+", choices=("ppo", "cql", "rig"))
-    parser.add_argument("--representations", nargs="+", choices=("image", "acro", "pclast", "vae"))
-    parser.add_argument("--rewards", nargs="+", choices=("dense", "sparse", "none"))
-    parser.add_argument("--mazes", nargs="+", choices=ENVIRONMENTS, help="mazes, or arm")
-    parser.add_argument("--seeds", nargs="+", type=int)
-
-
-def main(argv: list[str] | None = None, prog: str = "python -m pclast_lite table1") -> int:
-    """The Table 1 sweep's command line (``run`` or ``status``); its exit code."""
-
-    def runs_of(settings: Settings, args: argparse.Namespace) -> list[Run]:
-        return table1_runs(
-            settings, args.methods, args.representations, args.rewards, args.mazes, args.seeds
-        )
-
-    return grid_command(argv, prog, __doc__.split("\n")[0], _filters, runs_of)
+def grid_runs(settings: Settings, args: argparse.Namespace) -> list[Run]:
+    """The runs that ``python -m pclast_lite table1``'s filters select (see
+    :mod:`pclast_lite.experiments.cli`)."""
+    return table1_runs(
+        settings, args.methods, args.representations, args.rewards, args.mazes, args.seeds
+    )

@@ -42,6 +42,16 @@ class AbstractionConfig(_Config):
         _non_negative_int("seed", self.seed)
 
 
+PLANNER_ROWS: dict[str, tuple[str, int]] = {
+    "low-level + ACRO cost": ("acro", 1),
+    "low-level + PCLaSt": ("pclast", 1),
+    "2-level + PCLaSt": ("pclast", 2),
+    "3-level + PCLaSt": ("pclast", 3),
+    "4-level + PCLaSt": ("pclast", 4),
+    "5-level + PCLaSt": ("pclast", 5),
+}
+"""The planner rows of paper Table 1 and §4.4: name -> (cost, levels n)."""
+
 SOLVER_NAMES = ("cem", "adam")
 """The accepted values of :attr:`PlannerConfig.solver`."""
 

@@ -16,6 +16,7 @@ from pclast_lite.core.config.base import (
     _positive_int,
     _unit_interval,
 )
+from pclast_lite.core.config.planning import PLANNER_ROWS
 from pclast_lite.core.config.representation import (
     CONTRASTIVE_TARGETS,
     DataConfig,
@@ -318,8 +319,10 @@ class ArmConfig(_Config):
         for name in ("probe_steps", "probe_states", "cluster_states", "clusters", "pairs"):
             _positive_int(name, getattr(self, name))
         _non_negative_int("seed", self.seed)
-        if not self.planner_rows:
-            raise ValueError("planner_rows must name at least one planner row")
+        _distinct_tuple("planner_rows", self.planner_rows, str)
+        unknown = [row for row in self.planner_rows if row not in PLANNER_ROWS]
+        if unknown:
+            raise ValueError(f"planner_rows must be taken from {list(PLANNER_ROWS)}; got {unknown}")
         if self.encoder not in ("pooled", "cnn"):
             raise ValueError(
                 f"encoder must be 'pooled' or 'cnn' (RGB encoders); got {self.encoder!r}"
