@@ -2,7 +2,8 @@
 
 Each command is one module's ``main``, imported only when it is chosen, so that ``--help``
 answers at once: ``table1`` (the Table 1 baselines sweep), ``ablations`` (the ablation sweep),
-``decomposition`` (the planner with parts replaced by the truth),
+``decomposition`` (the planner with parts replaced by the truth), ``distractors`` (why the
+exogenous noise stays in φ),
 ``reproduce`` (run every notebook in the full profile), ``bench`` (the micro-benchmarks),
 ``pretrained`` (the shipped models: list, pack, verify), ``docs`` (render the README and
 docs) and ``testtime`` (time the test command on a clean clone).
@@ -20,6 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "table1": (GRID, "the Table 1 baselines sweep: run, status or verify"),
     "ablations": (GRID, "the ablation sweep: run, status or verify"),
     "decomposition": (GRID, "the planner with parts replaced by the truth: run, status or verify"),
+    "distractors": (GRID, "the distractor study of notebook 07's noise: run, status or verify"),
     "reproduce": ("pclast_lite.reproduce", "run the notebooks top to bottom and stamp them"),
     "bench": ("pclast_lite.bench", "the environment, CQL, thread, exo and arm benchmarks"),
     "pretrained": ("pclast_lite.pretrained", "the shipped models: list, pack or verify"),

@@ -10,13 +10,14 @@ import pytest
 import torch
 
 import pclast_lite as pl
+from pclast_lite.__main__ import main as command_line
 from pclast_lite.core.config.representation import ModelConfig, TrainConfig
 from pclast_lite.core.config.studies import ExoConfig
 from pclast_lite.core.io import json_sha256
 from pclast_lite.data.exo import collect_exo
 from pclast_lite.envs.exo_maze import tile_layout
-from pclast_lite.experiments import distractors
-from pclast_lite.experiments.distractors import DistractorRun, run_study
+from pclast_lite.experiments import distractors, runner
+from pclast_lite.experiments.distractors import DistractorRun
 from pclast_lite.experiments.first_layer import (
     AGENT,
     EMPTY,
@@ -322,14 +323,19 @@ def tiny_settings(tmp_cache, tmp_output):
 
 def test_the_study_writes_one_record_per_variant_and_resumes(tiny_settings, monkeypatch):
     runs = [DistractorRun("today"), DistractorRun("group-lasso-10")]
-    records = run_study(runs, tiny_settings)
+    assert all(isinstance(run, runner.RunSpec) for run in runs)
+    records = runner.run_sweep(runs, tiny_settings)
     folder = distractors.results_folder(tiny_settings)
     assert folder.parts[-3:] == ("results", "quick", "07_distractors")
     for run, record in zip(runs, records, strict=True):
         assert record["status"] == "ok", record["error"]
-        assert set(distractors.RECORD_KEYS) <= set(record)
-        assert record == distractors.load_record(folder / f"{run.run_id}.json")
+        assert set(runner.RECORD_KEYS) <= set(record)
+        assert record == runner.load_record(folder / f"{run.run_id}.json", DistractorRun)
         probes = record["metrics"]["probes"]
+        assert (
+            record["metrics"]["acro_distractor_share"]
+            == probes["acro"]["distractor_share_of_chance"]
+        )
         assert set(probes) == {"acro", "pclast"}
         assert {"agent_px", "distractor_px", "distractor_share_of_chance"} <= set(probes["acro"])
         layer = record["metrics"]["first_layer"]
@@ -347,8 +353,8 @@ def test_the_study_writes_one_record_per_variant_and_resumes(tiny_settings, monk
     def must_not_run(*args):
         raise AssertionError("a finished run was run again")
 
-    monkeypatch.setattr(distractors, "run_one", must_not_run)
-    assert run_study(runs, tiny_settings) == records
+    monkeypatch.setattr(runner, "run_one", must_not_run)
+    assert runner.run_sweep(runs, tiny_settings) == records
 
 
 def test_a_failed_variant_records_its_error_and_a_tampered_record_is_refused(
@@ -358,14 +364,14 @@ def test_a_failed_variant_records_its_error_and_a_tampered_record_is_refused(
         raise RuntimeError("boom")
 
     monkeypatch.setattr(distractors, "execute", broken)
-    (record,) = run_study([DistractorRun("today")], tiny_settings)
+    (record,) = runner.run_sweep([DistractorRun("today")], tiny_settings)
     assert record["status"] == "failed" and "boom" in record["error"]
     path = distractors.results_folder(tiny_settings) / "today-s0.json"
     data = json.loads(path.read_text())
     data["seed"] = 3
     path.write_text(json.dumps(data))
     with pytest.raises(ValueError, match="checksum"):
-        distractors.load_record(path)
+        runner.load_record(path, DistractorRun)
 
 
 @pytest.mark.parametrize(
@@ -375,18 +381,28 @@ def test_a_failed_variant_records_its_error_and_a_tampered_record_is_refused(
         ["status", "--variants", "nope"],
         ["status", "--variants", "today", "today"],
         ["status", "--seeds", "-1"],
+        ["status", "--seeds", "0", "0"],
         ["run", "--profile", "huge"],
     ],
 )
 def test_the_command_line_exits_2_on_usage_errors(argv, capsys):
     with pytest.raises(SystemExit) as exit_info:
-        distractors.main(argv)
+        command_line(["distractors", *argv])
     assert exit_info.value.code == 2
     assert "usage" in capsys.readouterr().err
 
 
 def test_status_reads_the_records_without_building_anything(tmp_output, capsys, monkeypatch):
     monkeypatch.setattr(distractors, "walk_of", lambda exo: pytest.fail("status built a walk"))
-    assert distractors.main(["status", "--profile", "quick", "--variants", "today"]) == 0
+    argv = ["distractors", "status", "--profile", "quick", "--variants", "today"]
+    assert command_line(argv) == 0
     out = capsys.readouterr().out
-    assert "today-s0" in out and "missing" in out
+    assert "today" in out and "missing" in out
+
+
+def test_the_committed_records_are_valid_runner_records():
+    folder = distractors.results_folder(pl.Settings.for_profile("full"))
+    runs = distractors.distractor_runs(pl.Settings.for_profile("full"))
+    for run in runs:
+        record = runner.load_record(folder / f"{run.run_id}.json", DistractorRun)
+        assert record["status"] == "ok" and record["run"] == {"variant": run.variant, "seed": 0}

@@ -317,5 +317,5 @@ def test_committed_table1_records_are_current():
     folder = Path(__file__).resolve().parents[1] / "results" / "table1"
     runs = table1_runs(FULL)
     checksums = runner.walk_checksums(runs, FULL)
-    stale = [r.run_id for r in runs if not is_finished(r, FULL, folder, checksums[r.maze])]
+    stale = [r.run_id for r in runs if not is_finished(r, FULL, folder, checksums[r.walk_key])]
     assert not stale, stale

@@ -29,7 +29,7 @@ import argparse
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -68,6 +68,8 @@ _COST_RANK = {"kmax": 0, "table2": 0, "maps": 1, "clusters": 2}
 class AblationRun:
     """One run of the ablation grid: one value of one study on one maze with one seed."""
 
+    headline_metric: ClassVar[str] = "success_rate"
+
     study: str
     """One of :data:`~pclast_lite.core.config.studies.STUDIES`."""
 
@@ -102,6 +104,11 @@ class AblationRun:
     def row(self) -> str:
         """The study and value, e.g. ``kmax 20``."""
         return f"{self.study} {self.value}"
+
+    @property
+    def walk_key(self) -> str:
+        """The maze's walk: every run of a maze trains on it."""
+        return self.maze
 
     @property
     def cost_rank(self) -> int:

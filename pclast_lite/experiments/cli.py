@@ -1,4 +1,5 @@
-"""The command line a grid shares (``python -m pclast_lite table1 | ablations | decomposition``):
+"""The command line a grid shares (``python -m pclast_lite table1 | ablations | decomposition |
+distractors``):
 ``run``, ``status`` or ``verify``, the profile, the workers and the grid's own filters, with usage
 errors that exit 2.
 
@@ -14,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from pclast_lite.core.config.settings import PROFILES, Settings
-from pclast_lite.core.config.studies import STUDIES
+from pclast_lite.core.config.studies import DISTRACTOR_VARIANTS, STUDIES
 from pclast_lite.envs.maze import PRESETS
 
 ARM = "arm"
@@ -56,6 +57,11 @@ def _table1_filters(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", nargs="+", type=int)
 
 
+def _distractor_filters(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--variants", nargs="+", choices=list(DISTRACTOR_VARIANTS))
+    parser.add_argument("--seeds", nargs="+", type=int, help="default: ExoConfig.seed")
+
+
 GRIDS: dict[str, Grid] = {
     "table1": Grid(
         "pclast_lite.experiments.table1",
@@ -73,6 +79,12 @@ GRIDS: dict[str, Grid] = {
         "Where the planner's last points go: the default n-level planner with parts replaced by "
         "the truth.",
         _maze_and_seed_filters,
+    ),
+    "distractors": Grid(
+        "pclast_lite.experiments.distractors",
+        "Why the distractors stay: ACRO and PCLaSt on notebook 07's noisy walk, as today and with "
+        "each remedy, probed, with φ's first-layer norms per pixel group.",
+        _distractor_filters,
     ),
 }
 """The grids by command name."""

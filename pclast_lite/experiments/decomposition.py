@@ -24,7 +24,7 @@ import argparse
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -86,6 +86,8 @@ SUMMARY_KEYS = (
 class DecompositionRun:
     """One run of the decomposition: every row with one maze's model of one seed."""
 
+    headline_metric: ClassVar[str] = "success_rate"
+
     maze: str
     """Preset maze name."""
 
@@ -103,6 +105,11 @@ class DecompositionRun:
     @property
     def row(self) -> str:
         """The maze: :func:`~pclast_lite.experiments.runner.status` counts the seeds per maze."""
+        return self.maze
+
+    @property
+    def walk_key(self) -> str:
+        """The maze's walk: every run of a maze trains on it."""
         return self.maze
 
     @property

@@ -26,7 +26,7 @@ import time
 import traceback
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -73,8 +73,9 @@ class RunSpec(Protocol):
     """One cell of a grid, as the runner sees it; implementations are frozen dataclasses, so that
     ``dataclasses.asdict(run)`` is the run's identity in its record."""
 
-    maze: str
-    """Where it runs (a preset maze's name, or another environment the grid accepts)."""
+    headline_metric: ClassVar[str]
+    """The metric every ``ok`` record of the grid holds as a number at the top of its
+    ``metrics`` (``success_rate`` for the planning grids); :func:`load_record` checks it."""
 
     seed: int
     """The run's seed."""
@@ -87,6 +88,11 @@ class RunSpec(Protocol):
     @property
     def row(self) -> str:
         """The row of the grid's table the run belongs to (:func:`status` counts by it)."""
+        ...
+
+    @property
+    def walk_key(self) -> str:
+        """Runs with the same key train on the same walk (the runner loads it once)."""
         ...
 
     @property
@@ -238,20 +244,20 @@ def load_record(path: str | Path, run_type: type[RunSpec]) -> dict[str, Any]:
         )
     if record["profile"] not in PROFILES:
         raise ValueError(f"{path}: profile must be one of {PROFILES}; got {record['profile']!r}")
-    _check_results(path, record)
+    _check_results(path, record, run_type.headline_metric)
     return record
 
 
-def _check_results(path: Path, record: dict[str, Any]) -> None:
-    """Raise a ValueError naming ``path`` unless the record's results are well formed."""
+def _check_results(path: Path, record: dict[str, Any], headline: str) -> None:
+    """Raise a ValueError naming ``path`` unless the record's results are well formed (an
+    ``ok`` record's ``metrics`` hold ``headline`` as a number)."""
     for key in ("config", "metrics", "versions"):
         if not isinstance(record[key], dict):
             raise ValueError(f"{path}: {key} must be a JSON object; got {record[key]!r}")
     metrics = record["metrics"]
     scalars = [v for v in metrics.values() if not isinstance(v, dict | list)]
-    success = metrics.get("success_rate")
     if not all(v is None or _is_number(v) for v in scalars) or (
-        record["status"] == "ok" and not _is_number(success)
+        record["status"] == "ok" and not _is_number(metrics.get(headline))
     ):
         raise ValueError(f"{path}: metrics must map names to numbers; got {metrics!r}")
     if not _is_number(record["seconds"]) or record["seconds"] < 0:
@@ -291,9 +297,10 @@ def is_finished(run: RunSpec, settings: Settings, folder: Path, dataset_sha256: 
 
 
 def walk_checksums(runs: list[RunSpec], settings: Settings) -> dict[str, str]:
-    """The checksum of the walk of each maze (or the arm) of ``runs``, loading each walk once."""
-    first = {run.maze: run for run in runs}
-    return {name: first[name].walk(settings).sha256 for name in sorted(first)}
+    """The checksum of the walk of each :attr:`RunSpec.walk_key` of ``runs``, loading each walk
+    once."""
+    first = {run.walk_key: run for run in runs}
+    return {key: first[key].walk(settings).sha256 for key in sorted(first)}
 
 
 def run_sweep(
@@ -310,7 +317,7 @@ def run_sweep(
         return []
     folder = runs[0].folder(settings) if folder is None else folder
     checksums = walk_checksums(runs, settings)
-    todo = [r for r in runs if not is_finished(r, settings, folder, checksums[r.maze])]
+    todo = [r for r in runs if not is_finished(r, settings, folder, checksums[r.walk_key])]
     todo.sort(key=lambda r: r.cost_rank)
     started = time.time()
     try:

@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from pclast_lite.baselines.agent import Scorer, curve_pairs
 from pclast_lite.baselines.arm import train_arm_baseline
@@ -60,6 +60,8 @@ _COST_RANK = {("ppo", "image"): 0, ("rig", "vae"): 1, ("rig", "acro"): 1, ("rig"
 class Run:
     """One cell of the grid: a Table 1 row on one maze with one seed."""
 
+    headline_metric: ClassVar[str] = "success_rate"
+
     method: str
     """``ppo``, ``cql`` or ``rig``."""
 
@@ -97,6 +99,11 @@ class Run:
             for k, v in TABLE1_ROWS.items()
             if v == (self.method, self.representation, self.reward)
         )
+
+    @property
+    def walk_key(self) -> str:
+        """The maze's walk (or the arm's): every run of a maze trains on it."""
+        return self.maze
 
     @property
     def cost_rank(self) -> int:

@@ -147,6 +147,32 @@ class AblationConfig(_Config):
             _positive_int("k_max_values entry", k)
 
 
+DISTRACTOR_VARIANTS: dict[str, dict[str, Any]] = {
+    "today": {},
+    "weight-decay-1": {"encoder_weight_decay": 1.0},
+    "weight-decay-3": {"encoder_weight_decay": 3.0},
+    "weight-decay-10": {"encoder_weight_decay": 10.0},
+    "group-lasso-1": {"group_lasso": 1.0},
+    "group-lasso-3": {"group_lasso": 3.0},
+    "group-lasso-10": {"group_lasso": 10.0},
+    "vq-256": {"vq_codes": 256},
+    "steps-5000": {"representation_steps": 5000},
+}
+"""The variants of the distractor study (:mod:`pclast_lite.experiments.distractors`): changes
+to the profile's :class:`ExoConfig`, cheapest first.
+
+* ``today``: notebook 07's training;
+* ``weight-decay-λ``: AdamW's decay λ on φ; each step scales φ's weights by ``1 − lr · λ``
+  (``10⁻³ λ``), so over 1500 steps a weight with no consistent gradient keeps e^{−1.5 λ} of
+  itself;
+* ``group-lasso-λ``: the proximal group lasso on the rows of φ's first layer; each step cuts
+  every row's norm by ``lr · λ``, so an unsupported row (norm about 0.8 at initialisation) is
+  zero after about 800 / λ steps;
+* ``vq-256``: a vector-quantisation bottleneck of 256 codes after φ;
+* ``steps-5000``: the main models' 5000 steps instead of 1500.
+"""
+
+
 @dataclass(frozen=True)
 class ExoConfig(_Config):
     """The exogenous-noise experiment of notebook 07 (paper §4.6, on a maze).
