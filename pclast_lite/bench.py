@@ -45,11 +45,11 @@ from pclast_lite.core.outputs import output_root, versions
 from pclast_lite.data.arm import collect_arm
 from pclast_lite.data.maze import collect
 from pclast_lite.envs import HALLWAY, PRESETS, PointMazeEnv, render_observations
-from pclast_lite.envs.arm import (
+from pclast_lite.envs.arm import PlanarArm
+from pclast_lite.envs.arm_kinematics import (
     JOINT_LIMITS,
     LINK_LENGTHS,
     LINK_RADIUS,
-    PlanarArm,
     end_effector,
     forward_kinematics,
 )

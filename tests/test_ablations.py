@@ -259,5 +259,7 @@ def test_committed_ablation_records_are_current():
     folder = Path(__file__).resolve().parents[1] / "results" / "ablations"
     runs = ablation_runs(FULL)
     checksums = runner.walk_checksums(runs, FULL)
-    stale = [r.run_id for r in runs if not runner.is_finished(r, FULL, folder, checksums[r.walk_key])]
+    stale = [
+        r.run_id for r in runs if not runner.is_finished(r, FULL, folder, checksums[r.walk_key])
+    ]
     assert not stale, stale

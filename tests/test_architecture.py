@@ -246,3 +246,31 @@ def test_heavy_calls_use_the_configured_threads_and_restore(monkeypatch):
         monkeypatch.setenv("PCLAST_THREADS", bad)
         with pytest.raises(ValueError, match="PCLAST_THREADS"):
             device.thread_count()
+
+
+MODULE_LINES, FUNCTION_LINES, CELL_LINES = 400, 50, 30
+"""The largest module, function (``def`` to its last line) and notebook code cell a reader meets."""
+
+
+def test_no_module_function_or_notebook_cell_is_too_long_to_read():
+    long_modules, long_functions = [], []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        if len(text.splitlines()) > MODULE_LINES:
+            long_modules.append(str(path.relative_to(PACKAGE)))
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                if node.end_lineno - node.lineno + 1 > FUNCTION_LINES:
+                    long_functions.append(f"{path.relative_to(PACKAGE)}:{node.name}")
+    long_cells = []
+    for notebook in sorted((PACKAGE.parent / "notebooks").glob("*.ipynb")):
+        cells = json.loads(notebook.read_text(encoding="utf-8"))["cells"]
+        code = [c for c in cells if c["cell_type"] == "code"]
+        for number, cell in enumerate(code):
+            if len("".join(cell["source"]).splitlines()) > CELL_LINES:
+                long_cells.append(f"{notebook.name}::Cell {number}")
+    assert not long_modules and not long_functions and not long_cells, (
+        long_modules,
+        long_functions,
+        long_cells,
+    )

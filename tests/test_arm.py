@@ -9,14 +9,10 @@ from gymnasium.utils.env_checker import check_env
 from pclast_lite.core.config.representation import DataConfig
 from pclast_lite.data.arm import collect_arm, get_arm_dataset, load_arm, save_arm
 from pclast_lite.envs import ARM_ENV_IDS
-from pclast_lite.envs.arm import (
-    ACTION_SCALE,
-    FOLD_CLEAR,
-    IMAGE_SIZE,
+from pclast_lite.envs.arm import ACTION_SCALE, FOLD_CLEAR, IMAGE_SIZE, TABLE_MARGIN, PlanarArm
+from pclast_lite.envs.arm_kinematics import (
     JOINT_LIMITS,
     LINK_RADIUS,
-    TABLE_MARGIN,
-    PlanarArm,
     end_effector,
     forward_kinematics,
 )

@@ -10,7 +10,8 @@ from pclast_lite.core.config.representation import ModelConfig, TrainConfig
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.config.studies import ArmConfig
 from pclast_lite.data.arm import collect_arm
-from pclast_lite.envs.arm import PlanarArm, end_effector
+from pclast_lite.envs.arm import PlanarArm
+from pclast_lite.envs.arm_kinematics import end_effector
 from pclast_lite.envs.arm_render import render_arm
 from pclast_lite.evaluation.harness import arm_env, arm_pairs
 from pclast_lite.experiments import arm_study

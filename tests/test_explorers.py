@@ -12,7 +12,7 @@ from pclast_lite.core.config.planning import AbstractionConfig, PlannerConfig
 from pclast_lite.evaluation.harness import Episode
 from pclast_lite.planning import low_level
 from pclast_lite.planning.hierarchy import build_hierarchy
-from pclast_lite.reporting import explorers
+from pclast_lite.reporting import explorers, planner_explorer
 from pclast_lite.reporting.ablation_tables import AblationRecords
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -87,7 +87,7 @@ def test_abstract_paths_follow_each_levels_graph(model):
     hierarchy = build_hierarchy(walk, AbstractionConfig(clusters=(8, 4)))
     node_xy = [rng.uniform(size=(level.k, 2)) for level in hierarchy.levels]
     mapped = walk[[0, 1999]]
-    paths = explorers.abstract_paths(hierarchy, mapped, node_xy, 0, 1)
+    paths = planner_explorer.abstract_paths(hierarchy, mapped, node_xy, 0, 1)
     for level, xy, path in zip(hierarchy.levels, node_xy, paths, strict=True):
         labels = level.assign(mapped)
         expected = level.path(int(labels[0]), int(labels[1]))
@@ -101,12 +101,12 @@ def test_planner_episodes_run_each_pair_once_with_profile_free_names(model):
     mapped = model.map_latents(model.encode_positions(walk.states))
     hierarchy = build_hierarchy(mapped, AbstractionConfig(clusters=(8, 4)))
     pairs = pl.evaluation_set("hallway", pl.EvalConfig(pairs=12, training_seeds=(0,)))
-    node_xy = explorers.node_positions(hierarchy, mapped, walk.states)
+    node_xy = planner_explorer.node_positions(hierarchy, mapped, walk.states)
     assert [len(xy) for xy in node_xy] == [8, 4]
     config = dataclasses.replace(
         PlannerConfig(), samples=10, elites=2, finish="none", networks="joint"
     )
-    episodes = explorers.PlannerEpisodes(model, config, hierarchy, pairs, None, 0, node_xy)
+    episodes = planner_explorer.PlannerEpisodes(model, config, hierarchy, pairs, None, 0, node_xy)
     longest = episodes.names["the longest"]
     assert pairs.optimal_steps[longest] == pairs.optimal_steps.max()
     assert pairs.optimal_steps[episodes.names["the shortest"]] == pairs.optimal_steps.min()
@@ -131,11 +131,12 @@ def test_planner_view_reports_the_episode_it_draws():
     def waypoints(a, b):
         return [np.stack([a, b]), None]
 
-    explorer = explorers.planner_explorer(pl.HALLWAY, episodes, waypoints, ["near", "far"], 3)
+    pairs = ["near", "far"]
+    explorer = planner_explorer.planner_explorer(pl.HALLWAY, episodes, waypoints, pairs, 3)
     assert explorer.summary.value == "near, 2 levels: reached the goal in 6 steps"
     assert explorer.set(levels=1, pair="far") == "far, 1 levels: did not reach the goal in 5 steps"
     assert calls[0] == ("near", 2) and calls[-1] == ("far", 1)
-    html = explorers.episode_animation(pl.HALLWAY, episodes("near", 2)[0], start, goal)
+    html = planner_explorer.episode_animation(pl.HALLWAY, episodes("near", 2)[0], start, goal)
     assert "<script" in html and html.count("data:image/png") == 7
 
 

@@ -11,6 +11,7 @@ from pclast_lite import pretrained
 from pclast_lite.core import cache
 from pclast_lite.core.cache import load_or_build, shipped_path, trace_checkpoints
 from pclast_lite.core.config.representation import DataConfig, ModelConfig, TrainConfig
+from pclast_lite.experiments import shipped as shipped_models
 from pclast_lite.representation.training import get_trained
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -30,14 +31,14 @@ def shipped(tmp_path, monkeypatch):
     return folder
 
 
-def _tiny() -> pretrained.Artifact:
+def _tiny() -> shipped_models.Artifact:
     def build():
         return get_trained(pl.get_dataset("hallway", TINY_DATA), TINY_MODEL, TINY_TRAIN).model
 
     def metric(model):
         return float(model.encode_positions([[0.5, 0.5]]).sum())
 
-    return pretrained.Artifact("tiny-model", ("01",), build, metric, "a latent sum")
+    return shipped_models.Artifact("tiny-model", ("01",), build, metric, "a latent sum")
 
 
 def test_pack_ships_float16_files_that_the_cache_then_prefers(tmp_cache, shipped):
@@ -142,7 +143,7 @@ def test_half_state_keeps_what_float16_cannot_hold():
 
 def test_the_shipped_files_match_their_manifest_and_fit_the_budget():
     manifest = pretrained.read_manifest()
-    assert set(manifest["artifacts"]) <= set(pretrained.artifacts())
+    assert set(manifest["artifacts"]) <= set(shipped_models.artifacts())
     for entry in manifest["artifacts"].values():
         for name, facts in entry["files"].items():
             file = cache.shipped_dir() / name

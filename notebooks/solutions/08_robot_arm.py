@@ -21,8 +21,9 @@ import pclast_lite as pl
 from pclast_lite.baselines.arm import train_arm_baseline
 from pclast_lite.core.config.studies import ArmConfig
 from pclast_lite.data.arm import ArmDataset, arm_dataset
-from pclast_lite.envs import arm as arm_module
-from pclast_lite.envs.arm import PlanarArm, forward_kinematics
+from pclast_lite.envs import arm_kinematics
+from pclast_lite.envs.arm import PlanarArm
+from pclast_lite.envs.arm_kinematics import forward_kinematics
 from pclast_lite.evaluation import metrics
 from pclast_lite.evaluation.harness import EvaluationSet, arm_env, arm_pairs
 from pclast_lite.experiments import arm_study, runner, table1
@@ -255,20 +256,20 @@ def posture_share(arm: PlanarArm, walk: ArmDataset) -> float:
 def exercise_5(settings: pl.Settings) -> dict[str, object]:
     """The null-space pull switched off: a posture that drifts with the walk's history.
 
-    ``arm_module.POSTURE_STEP = 0.0`` before the walk is built (and put back after: the walk, its
-    model and its planner runs all happen with the pull off, as when the notebook is run again that
-    way). The walk's cache key holds the constant, so the drifting walk is a walk of its own. The
-    posture check's claim, that at least 90 % of the walk's poses sit at the resolved pose of their
-    end-effector, then fails (asserted, beside the check of the normal walk, which passes): the
-    elbow keeps wherever the walk's history left it. The probe and the 2-level planner's row on each
-    walk's model are the rest of the answer: whether a goal image that shows an elbow no action
-    controls is harder to reach is what they say at the full profile's training.
+    ``arm_kinematics.POSTURE_STEP = 0.0`` before the walk is built (and put back after: the walk,
+    its model and its planner runs all happen with the pull off, as when the notebook is run again
+    that way). The walk's cache key holds the constant, so the drifting walk is a walk of its own.
+    The posture check's claim, that at least 90 % of the walk's poses sit at the resolved pose of
+    their end-effector, then fails (asserted, beside the check of the normal walk, which passes):
+    the elbow keeps wherever the walk's history left it. The probe and the 2-level planner's row on
+    each walk's model are the rest of the answer: whether a goal image that shows an elbow no
+    action controls is harder to reach is what they say at the full profile's training.
     """
     config = arm_config(settings)
     out: dict[str, dict[str, float]] = {}
-    before = arm_module.POSTURE_STEP
+    before = arm_kinematics.POSTURE_STEP
     for label, step in (("with the pull", before), ("without the pull", 0.0)):
-        arm_module.POSTURE_STEP = step
+        arm_kinematics.POSTURE_STEP = step
         try:
             walk, result = trained(config, settings)
             arm = PlanarArm(config.obstacles)
@@ -284,7 +285,7 @@ def exercise_5(settings: pl.Settings) -> dict[str, object]:
                 ],
             }
         finally:
-            arm_module.POSTURE_STEP = before
+            arm_kinematics.POSTURE_STEP = before
     assert out["with the pull"]["posture_share"] >= 0.9 > out["without the pull"]["posture_share"]
     return out
 

@@ -21,7 +21,8 @@ from pclast_lite.core.config.representation import DataConfig
 from pclast_lite.core.config.studies import ArmConfig
 from pclast_lite.core.io import arrays_sha256, json_sha256
 from pclast_lite.data.archive import SCHEMA_VERSION, read_archive, write_archive
-from pclast_lite.envs.arm import IMAGE_SIZE, PlanarArm, end_effector
+from pclast_lite.envs.arm import IMAGE_SIZE, PlanarArm
+from pclast_lite.envs.arm_kinematics import end_effector
 from pclast_lite.envs.arm_render import render_arm
 from pclast_lite.envs.maze import MAX_ACTION
 

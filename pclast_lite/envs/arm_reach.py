@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from pclast_lite.envs.arm import IMAGE_SIZE, PlanarArm, _joint_points, end_effector
+from pclast_lite.envs.arm import IMAGE_SIZE, PlanarArm
+from pclast_lite.envs.arm_kinematics import _joint_points, end_effector
 from pclast_lite.envs.arm_render import _render_joints, render_arm
 from pclast_lite.envs.goal_reach import DEFAULT_MAX_EPISODE_STEPS, GoalReachEnv
 from pclast_lite.envs.maze import as_real_array

@@ -10,13 +10,8 @@ import math
 
 import numpy as np
 
-from pclast_lite.envs.arm import (
-    IMAGE_SIZE,
-    LINK_LENGTHS,
-    LINK_RADIUS,
-    PlanarArm,
-    forward_kinematics,
-)
+from pclast_lite.envs.arm import IMAGE_SIZE, PlanarArm
+from pclast_lite.envs.arm_kinematics import LINK_LENGTHS, LINK_RADIUS, forward_kinematics
 
 TABLE_COLOR = (205, 205, 200)
 OBSTACLE_COLOR = (60, 60, 60)

@@ -32,7 +32,8 @@ from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.config.studies import ArmConfig
 from pclast_lite.core.device import with_threads
 from pclast_lite.core.progress import progress
-from pclast_lite.envs.arm import ACTION_SCALE, PlanarArm, end_effector
+from pclast_lite.envs.arm import ACTION_SCALE, PlanarArm
+from pclast_lite.envs.arm_kinematics import end_effector
 from pclast_lite.envs.arm_reach import ArmReachEnv
 from pclast_lite.envs.geometry import oracle
 from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze

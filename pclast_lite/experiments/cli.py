@@ -90,14 +90,7 @@ GRIDS: dict[str, Grid] = {
 """The grids by command name."""
 
 
-def grid_command(argv: list[str] | None, prog: str, name: str) -> int:
-    """The command line of grid ``name`` of :data:`GRIDS`: ``run``, ``status`` or ``verify``,
-    ``--profile``, ``--jobs``, ``--ids`` and the grid's own filters.
-
-    A bad argument, or filters that select an invalid or empty grid, is a usage error: one line
-    on stderr and exit code 2, never a traceback.
-    """
-    grid = GRIDS[name]
+def _parser(grid: Grid, prog: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=prog,
         description=grid.description,
@@ -120,6 +113,18 @@ def grid_command(argv: list[str] | None, prog: str, name: str) -> int:
     parser.add_argument(
         "--ids", nargs="+", metavar="RUN_ID", help="only these runs (their record files' names)"
     )
+    return parser
+
+
+def grid_command(argv: list[str] | None, prog: str, name: str) -> int:
+    """The command line of grid ``name`` of :data:`GRIDS`: ``run``, ``status`` or ``verify``,
+    ``--profile``, ``--jobs``, ``--ids`` and the grid's own filters.
+
+    A bad argument, or filters that select an invalid or empty grid, is a usage error: one line
+    on stderr and exit code 2, never a traceback.
+    """
+    grid = GRIDS[name]
+    parser = _parser(grid, prog)
     args = parser.parse_args(argv)
     if args.jobs < 1:
         parser.error(f"--jobs must be at least 1; got {args.jobs}")
@@ -142,14 +147,14 @@ def grid_command(argv: list[str] | None, prog: str, name: str) -> int:
     if args.command == "status":
         print_status(status(runs, folder), folder)
         return 0
-    if args.command == "verify":
-        from pclast_lite.experiments.verify import print_reports, save_reports, verify_runs
+    if args.command == "run":
+        return run_and_report(runs, settings, folder, args.jobs)
+    from pclast_lite.experiments.verify import print_reports, save_reports, verify_runs
 
-        try:
-            reports = verify_runs(runs, settings)
-        except ValueError as error:  # a selected run has no valid committed record
-            parser.error(f"{error}; verify compares committed records: select runs that have one")
-        print_reports(reports)
-        print(f"written to {save_reports(reports, settings)}")
-        return 0 if all(report["metrics_identical"] for report in reports) else 1
-    return run_and_report(runs, settings, folder, args.jobs)
+    try:
+        reports = verify_runs(runs, settings)
+    except ValueError as error:  # a selected run has no valid committed record
+        parser.error(f"{error}; verify compares committed records: select runs that have one")
+    print_reports(reports)
+    print(f"written to {save_reports(reports, settings)}")
+    return 0 if all(report["metrics_identical"] for report in reports) else 1

@@ -157,6 +157,16 @@ def _optimizer(model: PclastModel, config: TrainConfig) -> torch.optim.Optimizer
     return torch.optim.AdamW(groups, lr=config.lr, fused=True)
 
 
+def _log_entry(
+    window: list[dict[str, float]], step: int, model: PclastModel, seconds: float
+) -> dict[str, float]:
+    """The window's mean losses, with the step, the map's α and β, and the seconds so far."""
+    entry = {key: float(np.mean([w[key] for w in window])) for key in window[0]}
+    entry.update(step=step, alpha=model.map.alpha.item(), beta=model.map.beta.item())
+    entry["seconds"] = seconds
+    return entry
+
+
 @with_threads
 def train(
     dataset: TransitionDataset,
@@ -197,13 +207,7 @@ def train(
             group_lasso_step(model.encoder, shrink)
         window.append(parts)
         if step % train_config.log_every == 0 or step == train_config.steps:
-            entry = {key: float(np.mean([w[key] for w in window])) for key in window[0]}
-            entry.update(
-                step=step,
-                alpha=model.map.alpha.item(),
-                beta=model.map.beta.item(),
-                seconds=time.perf_counter() - start - monitored,
-            )
+            entry = _log_entry(window, step, model, time.perf_counter() - start - monitored)
             if monitor is not None:
                 before = time.perf_counter()
                 entry.update(monitor(model))
