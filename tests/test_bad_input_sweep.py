@@ -110,3 +110,43 @@ def test_every_argument_refuses_values_of_the_wrong_kind(calls, name):
             assert argument.rstrip("s") in message, (name, argument, label, message)
             refused += 1
     assert refused >= len(good) * 4
+
+
+def _config_classes() -> list[type]:
+    import dataclasses
+
+    from pclast_lite.core.config import baselines, planning, representation, studies
+
+    found = []
+    for module in (representation, planning, baselines, studies):
+        for value in vars(module).values():
+            if dataclasses.is_dataclass(value) and value.__module__ == module.__name__:
+                found.append(value)
+    return sorted(found, key=lambda cls: cls.__name__)
+
+
+CONFIGS = _config_classes()
+
+
+@pytest.mark.parametrize("config_class", CONFIGS, ids=lambda cls: cls.__name__)
+def test_every_config_field_refuses_values_of_the_wrong_kind(config_class):
+    import dataclasses
+
+    default = config_class()  # the paper's settings are valid
+    refused = 0
+    for field in dataclasses.fields(config_class):
+        valid = getattr(default, field.name)
+        for label, value in BAD.items():
+            if type(value) is type(valid):
+                continue
+            with pytest.raises((TypeError, ValueError)) as error:
+                config_class(**{field.name: value})
+            assert field.name.rstrip("s") in str(error.value), (field.name, label, error.value)
+            refused += 1
+    assert refused >= 4 * len(dataclasses.fields(config_class))
+
+
+def test_the_config_sweep_covers_every_stage():
+    names = {cls.__name__ for cls in CONFIGS}
+    assert {"ModelConfig", "TrainConfig", "PlannerConfig", "EvalConfig", "ExoConfig"} <= names
+    assert len(CONFIGS) >= 15

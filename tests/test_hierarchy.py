@@ -196,7 +196,9 @@ def test_build_hierarchy_levels_follow_the_config():
     ("kwargs", "match"),
     [
         ({"clusters": (4, 8)}, "strictly decreasing"),
-        ({"clusters": ()}, "ints >= 2"),
+        ({"clusters": ()}, "non-empty tuple"),
+        ({"clusters": [8, 4]}, "tuple of int"),
+        ({"nucleus": True}, "nucleus"),
         ({"clusters": (8, 1)}, "ints >= 2"),
         ({"nucleus": 0.0}, "nucleus"),
     ],

@@ -31,14 +31,15 @@ class AbstractionConfig(_Config):
     """Seed of k-means."""
 
     def __post_init__(self) -> None:
-        if not self.clusters or any(not isinstance(k, int) or k < 2 for k in self.clusters):
+        _distinct_tuple("clusters", self.clusters, int)
+        if any(k < 2 for k in self.clusters):
             raise ValueError(f"clusters must be ints >= 2; got {self.clusters!r}")
         if list(self.clusters) != sorted(set(self.clusters), reverse=True):
             raise ValueError(
                 f"clusters must be strictly decreasing (finest first); got {self.clusters}"
             )
-        if not 0.0 < self.nucleus <= 1.0:
-            raise ValueError(f"nucleus must be in (0, 1]; got {self.nucleus!r}")
+        if not isinstance(self.nucleus, float) or not 0.0 < self.nucleus <= 1.0:
+            raise ValueError(f"nucleus must be a float in (0, 1]; got {self.nucleus!r}")
         _non_negative_int("seed", self.seed)
 
 

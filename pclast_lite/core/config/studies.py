@@ -127,6 +127,11 @@ class AblationConfig(_Config):
             ("contrastive_targets", str),
         ):
             _distinct_tuple(name, getattr(self, name), kind)
+        if not isinstance(self.one_seed_studies, tuple):
+            raise ValueError(
+                f"one_seed_studies must be a tuple of study names (may be empty); got "
+                f"{self.one_seed_studies!r}"
+            )
         if self.one_seed_studies:
             _distinct_tuple("one_seed_studies", self.one_seed_studies, str)
         for name, accepted in (
@@ -261,7 +266,7 @@ class ExoConfig(_Config):
         for name in ("distractors", "layout_seed", "curl_shift", "seed"):
             _non_negative_int(name, getattr(self, name))
         check_layout(self.grid, self.distractors)  # the environment's own rule
-        if self.maze not in PRESETS:
+        if not isinstance(self.maze, str) or self.maze not in PRESETS:
             raise ValueError(
                 f"maze must be one of the presets {sorted(PRESETS)}; got {self.maze!r}"
             )
@@ -353,9 +358,14 @@ class ArmConfig(_Config):
             raise ValueError(
                 f"encoder must be 'pooled' or 'cnn' (RGB encoders); got {self.encoder!r}"
             )
+        if not isinstance(self.obstacles, tuple) or not all(
+            isinstance(box, tuple) for box in self.obstacles
+        ):
+            raise ValueError(
+                f"obstacles must be a tuple of (x_min, y_min, x_max, y_max) boxes; got "
+                f"{self.obstacles!r}"
+            )
         PlanarArm(self.obstacles)  # the arm's own rule: boxes on the table, clear of the base
-        if not isinstance(self.obstacles, tuple):
-            raise ValueError(f"obstacles must be a tuple of boxes; got {self.obstacles!r}")
 
     @property
     def data(self) -> DataConfig:
