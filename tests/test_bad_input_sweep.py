@@ -31,10 +31,23 @@ SMALL = pl.ModelConfig(
 )
 
 
+class StandStill:
+    """An agent that never moves (the harness's baseline call needs one)."""
+
+    def reset(self, goal_image: np.ndarray) -> None:
+        """Nothing to remember."""
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        """No move."""
+        return np.zeros(2)
+
+
 @pytest.fixture(scope="module")
-def calls():
+def calls(tmp_path_factory):
     """Each public callable with arguments that work."""
     walk = pl.collect("hallway", 400, 0)
+    folder = tmp_path_factory.mktemp("files")
+    pl.save(walk, folder / "walk.npz")
     model = pl.PclastModel(SMALL)
     mapped = pl.mapped_walk(model, walk)
     hierarchy = pl.build_hierarchy(mapped, AbstractionConfig(clusters=(8, 4)))
@@ -73,6 +86,14 @@ def calls():
         "Settings": (pl.Settings, {"profile": "quick", "model": SMALL}),
         "position_to_index": (pl.position_to_index, {"positions": np.array([[0.1, 0.1]])}),
         "render_observations": (pl.render_observations, {"positions": np.array([[0.1, 0.1]])}),
+        "position_to_pixel": (pl.position_to_pixel, {"positions": np.array([[0.1, 0.1]])}),
+        "save": (pl.save, {"dataset": walk, "path": str(folder / "again.npz")}),
+        "load": (pl.load, {"path": str(folder / "walk.npz")}),
+        "Maze": (pl.Maze, {"walls": [(0.5, 0.0, 0.5, 0.5)], "name": "mine"}),
+        "evaluate": (
+            pl.evaluate,
+            {"agent": StandStill(), "pairs": pl.evaluation_set("hallway", EvalConfig(pairs=2))},
+        ),
     }
 
 
@@ -92,6 +113,11 @@ NAMES = [
     "Settings",
     "position_to_index",
     "render_observations",
+    "position_to_pixel",
+    "save",
+    "load",
+    "Maze",
+    "evaluate",
 ]
 
 

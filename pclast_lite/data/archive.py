@@ -18,10 +18,18 @@ SCHEMA_VERSION = 3
 """Version of the dataset file layout; every reader refuses any other."""
 
 
+def archive_path(path: Any) -> Path:
+    """``path`` as a :class:`~pathlib.Path`; a clear ``TypeError`` unless it is a ``str`` or a
+    path (an int or ``None`` would otherwise reach the file system's own errors)."""
+    if not isinstance(path, str | Path) or (isinstance(path, str) and not path):
+        raise TypeError(f"path must be a non-empty str or pathlib.Path; got {path!r}")
+    return Path(path)
+
+
 def read_archive(path: str | Path, names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], dict]:
     """The arrays ``names`` and the validated ``meta`` record (schema version, its checksum) of a
     dataset archive; any defect is a ``ValueError`` that names the file."""
-    path = Path(path)
+    path = archive_path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no dataset file at {path}")
     try:
@@ -66,6 +74,7 @@ def read_archive(path: str | Path, names: tuple[str, ...]) -> tuple[dict[str, np
 def write_archive(path: str | Path, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> Path:
     """Write ``arrays`` and ``meta`` (which must carry the schema version) to ``path`` atomically,
     with the SHA-256 of ``meta`` added as its ``meta_sha256`` (what :func:`read_archive` checks)."""
+    path = archive_path(path)
     if meta.get("schema_version") != SCHEMA_VERSION:
         raise ValueError(f"meta must carry schema_version {SCHEMA_VERSION}; got {meta!r}")
     record = {**meta, "meta_sha256": json_sha256(meta)}

@@ -28,7 +28,7 @@ from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.representation import DataConfig
 from pclast_lite.core.config.settings import DEFAULT_PROFILE, Settings
 from pclast_lite.core.io import arrays_sha256
-from pclast_lite.data.archive import SCHEMA_VERSION, read_archive, write_archive
+from pclast_lite.data.archive import SCHEMA_VERSION, archive_path, read_archive, write_archive
 from pclast_lite.envs.maze import MAX_ACTION, Maze, get_maze
 from pclast_lite.envs.observation import (
     GRID_SIZE,
@@ -143,6 +143,8 @@ def collect(maze: Maze | str, num_transitions: int, seed: int) -> TransitionData
 
 def save(dataset: TransitionDataset, path: str | Path) -> Path:
     """Write ``dataset`` to ``path`` (``.npz``) atomically."""
+    if not isinstance(dataset, TransitionDataset):
+        raise TypeError(f"dataset must be a TransitionDataset; got {type(dataset).__name__}")
     meta = {
         "schema_version": SCHEMA_VERSION,
         "maze": dataset.maze.to_dict(),
@@ -157,7 +159,7 @@ def save(dataset: TransitionDataset, path: str | Path) -> Path:
 
 def load(path: str | Path, maze: Maze | str | None = None) -> TransitionDataset:
     """Read and validate a dataset file; with ``maze``, also check it was collected there."""
-    path = Path(path)
+    path = archive_path(path)
     arrays, meta = read_archive(path, ("states", "actions"))
     states, actions = arrays["states"], arrays["actions"]
     n = meta.get("num_transitions")

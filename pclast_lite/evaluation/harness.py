@@ -255,6 +255,12 @@ def evaluate(
         raise TypeError(
             f"agent must have reset(goal_image) and act(observation); got {type(agent).__name__}"
         )
+    if not isinstance(pairs, EvaluationSet):
+        raise TypeError(
+            f"pairs must be an EvaluationSet (pl.evaluation_set); got {type(pairs).__name__}"
+        )
+    if make_env is not None and not callable(make_env):
+        raise TypeError(f"make_env must be callable (maze, budget) -> env; got {make_env!r}")
     start = time.perf_counter()
     starts, goals = (pairs.starts, pairs.goals) if pairs.poses is None else pairs.poses
     triples = zip(starts, goals, pairs.budgets, strict=True)
