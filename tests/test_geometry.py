@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from pclast_lite import HALLWAY, GeodesicOracle, Maze
+from pclast_lite.envs.geometry import RECENT_ANSWERS
 from pclast_lite.envs.observation import position_to_pixel
 
 OPEN = Maze(walls=[], name="open")
@@ -187,3 +188,22 @@ def test_distance_limit_keeps_near_distances_exact(hallway_oracle):
 def test_distance_bad_limit_raises(hallway_oracle, limit):
     with pytest.raises(ValueError, match="limit must be a positive distance"):
         hallway_oracle.distance(np.array([0.1, 0.5]), np.array([0.2, 0.5]), limit=limit)
+
+
+def test_a_repeated_distance_question_is_answered_from_memory():
+    oracle = GeodesicOracle("hallway")
+    rng = np.random.default_rng(0)
+    a, b = HALLWAY.sample_free(rng, 50), HALLWAY.sample_free(rng, 50)
+    first = oracle.distance(a, b)
+    assert oracle.distance(a.copy(), b.copy()) is first  # the same bytes: no new search
+    assert not first.flags.writeable  # a caller cannot change the kept answer
+    np.testing.assert_array_equal(first, GeodesicOracle("hallway").distance(a, b))
+    assert oracle.distance(b, a) is not first  # another question is searched
+    np.testing.assert_allclose(oracle.distance(b, a), first)
+    limited = oracle.distance(a, b, limit=0.3)
+    near = np.isfinite(limited)
+    assert limited is not first and near.any() and not near.all()
+    np.testing.assert_allclose(limited[near], first[near])
+    for _ in range(RECENT_ANSWERS + 1):
+        oracle.distance(HALLWAY.sample_free(rng, 50), b)
+    assert len(oracle._recent) == RECENT_ANSWERS

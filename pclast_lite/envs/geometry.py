@@ -24,6 +24,7 @@ by breadth-first search over node centres; it is exact up to one step.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
@@ -161,6 +162,10 @@ class GoalTree:
         return ahead[max(last, 0)].copy()
 
 
+RECENT_ANSWERS = 4
+"""How many :meth:`GeodesicOracle.distance` answers an oracle keeps."""
+
+
 class GeodesicOracle:
     """Shortest free-space distances and step counts in one maze; see the module docstring."""
 
@@ -175,6 +180,7 @@ class GeodesicOracle:
         self._walls = self.maze.interior_segments
         self.graph = self._grid_graph()
         """Sparse weighted adjacency of the 32-direction grid (CSR, 10000x10000)."""
+        self._recent: dict[bytes, np.ndarray] = {}
 
     def _offset_pairs(self, dr: int, dc: int) -> tuple[np.ndarray, np.ndarray]:
         return offset_pairs(dr, dc, self.is_node)
@@ -320,12 +326,21 @@ class GeodesicOracle:
             raise ValueError(f"a and b must have the same shape; got {a.shape} and {b.shape}")
         if not limit > 0:
             raise ValueError(f"limit must be a positive distance (or inf); got {limit!r}")
-        _, link_a = self.anchor(a)
-        _, link_b = self.anchor(b)
-        grid = self._pairwise(self.graph, a, b, unweighted=False, limit=limit)
-        via_grid = link_a + grid + link_b
-        straight = np.linalg.norm(a - b, axis=1)
-        return np.where(self._straight(a, b), straight, np.maximum(via_grid, straight))
+        # One search per source costs about 4 ms; a study that scores φ and ψ on the same pairs
+        # asks twice, so the last few answers are kept (by the exact bytes of the question).
+        key = hashlib.sha256(a.tobytes() + b.tobytes() + np.float64(limit).tobytes()).digest()
+        if key not in self._recent:
+            _, link_a = self.anchor(a)
+            _, link_b = self.anchor(b)
+            grid = self._pairwise(self.graph, a, b, unweighted=False, limit=limit)
+            via_grid = link_a + grid + link_b
+            straight = np.linalg.norm(a - b, axis=1)
+            answer = np.where(self._straight(a, b), straight, np.maximum(via_grid, straight))
+            answer.flags.writeable = False
+            if len(self._recent) >= RECENT_ANSWERS:
+                del self._recent[next(iter(self._recent))]
+            self._recent[key] = answer
+        return self._recent[key]
 
     def optimal_steps(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Fewest environment steps from ``a[i]`` to exactly ``b[i]`` (exact up to one step)."""
