@@ -31,12 +31,13 @@ planning and baselines share a layer and know nothing of each other."""
 TOOLS = {
     "pclast_lite.__main__",
     "pclast_lite.bench",
+    "pclast_lite.benchmarks",
     "pclast_lite.pretrained",
     "pclast_lite.reproduce",
     "pclast_lite.testtime",
 }
-"""The command line and the commands the Makefile calls: they may import anything, and nothing
-imports them."""
+"""The command line and the commands the Makefile calls (bench with its workloads, benchmarks):
+they may import anything, and no module of the library imports them."""
 
 
 def _modules() -> list[str]:
@@ -78,6 +79,8 @@ def test_the_layer_rules_hold_for_every_import_of_every_module():
     for module in _modules():
         layer = _layer(module)
         for target in _imports(module):
+            if module in TOOLS:
+                continue
             assert target not in TOOLS, f"{module} imports the tool {target}"
             if layer is None:
                 continue

@@ -6,18 +6,19 @@ import psutil
 import pytest
 import torch
 
-from pclast_lite import bench
-from pclast_lite.bench import bench_cql, bench_env, bench_threads, main
+from pclast_lite import benchmarks
+from pclast_lite.bench import main
+from pclast_lite.benchmarks import bench_cql, bench_env, bench_threads
 
 
 def test_bench_env_times_the_collection_it_reports(monkeypatch):
-    real_collect = bench.collect
+    real_collect = benchmarks.collect
 
     def slow_collect(*args, **kwargs):
         time.sleep(0.2)
         return real_collect(*args, **kwargs)
 
-    monkeypatch.setattr(bench, "collect", slow_collect)
+    monkeypatch.setattr(benchmarks, "collect", slow_collect)
     rows = bench_env(num_transitions=2000)
     assert [r["maze"] for r in rows] == ["hallway", "rooms", "spiral"]
     for row in rows:
@@ -33,7 +34,7 @@ def test_bench_cql_reports_milliseconds_per_update(monkeypatch, capsys, tmp_path
         time.sleep(0.01)
         return {}
 
-    monkeypatch.setattr(bench.CQL, "update", update)
+    monkeypatch.setattr(benchmarks.CQL, "update", update)
     threads = torch.get_num_threads()
     rows = bench_cql(updates=3)
     assert len(rows) == 4
@@ -58,7 +59,7 @@ def test_bench_threads_runs_each_workload_alone_and_beside_a_busy_process(monkey
         seen.append((torch.get_num_threads(), any(c.is_running() for c in children)))
         time.sleep(0.01)
 
-    monkeypatch.setattr(bench, "_workloads", lambda repeats: {"probe": probe})
+    monkeypatch.setattr(benchmarks, "_workloads", lambda repeats: {"probe": probe})
     (row,) = bench_threads(repeats=1, cores=2)
     # warm-up and timed call, for 1 and 2 threads, alone then loaded
     assert seen == [(1, False)] * 2 + [(2, False)] * 2 + [(1, True)] * 2 + [(2, True)] * 2
@@ -74,7 +75,7 @@ def test_bench_threads_runs_each_workload_alone_and_beside_a_busy_process(monkey
 
 
 def test_bench_threads_workloads_run():
-    workloads = bench._workloads(repeats=1)
+    workloads = benchmarks._workloads(repeats=1)
     assert set(workloads) == {"training step", "planning step", "sweep update"}
     for work in workloads.values():
         work()
@@ -82,14 +83,14 @@ def test_bench_threads_workloads_run():
 
 def test_bench_exo_times_rendering_it_reports(monkeypatch, capsys, tmp_path):
     monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
-    real_render = bench.render_exo
+    real_render = benchmarks.render_exo
 
     def slow_render(*args):
         time.sleep(0.002)
         return real_render(*args)
 
-    monkeypatch.setattr(bench, "render_exo", slow_render)
-    rows = bench.bench_exo(repeats=5)
+    monkeypatch.setattr(benchmarks, "render_exo", slow_render)
+    rows = benchmarks.bench_exo(repeats=5)
     assert [r["workload"] for r in rows] == [
         "render 512 observations (images)",
         "render 512 observations (indices)",
@@ -104,14 +105,14 @@ def test_bench_exo_times_rendering_it_reports(monkeypatch, capsys, tmp_path):
 
 def test_bench_arm_times_the_walk_it_reports(monkeypatch, capsys, tmp_path):
     monkeypatch.setenv("PCLAST_OUTPUT_DIR", str(tmp_path))
-    real_collect = bench.collect_arm
+    real_collect = benchmarks.collect_arm
 
     def slow_collect(*args, **kwargs):
         time.sleep(0.05)
         return real_collect(*args, **kwargs)
 
-    monkeypatch.setattr(bench, "collect_arm", slow_collect)
-    rows = bench.bench_arm(num_transitions=500, steps=200)
+    monkeypatch.setattr(benchmarks, "collect_arm", slow_collect)
+    rows = benchmarks.bench_arm(num_transitions=500, steps=200)
     assert [r["workload"] for r in rows] == [
         "arm walk of 500 transitions (s)",
         "PlanarArm kinematic step (us/step)",

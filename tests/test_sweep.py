@@ -197,8 +197,7 @@ def test_one_command_line_dispatches_and_answers_help_at_once():
     )
     assert out.returncode == 0 and time.perf_counter() - start < 5.0
     assert all(name in out.stdout for name in ("table1", "ablations", "reproduce", "bench"))
-    light = ["--help"] + [f"{name} --help" for name in COMMANDS if name != "bench"]
-    for argv in light:  # bench's --help loads its workloads (torch): the one heavy tool
+    for argv in ["--help"] + [f"{name} --help" for name in COMMANDS]:
         loaded = subprocess.run(
             [
                 sys.executable,
