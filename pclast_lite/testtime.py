@@ -5,9 +5,9 @@ Each run clones the repository's last commit into a temporary folder and runs ``
 test command), as CI does on a clean clone. ``--busy`` runs it beside a CPU-bound process
 spinning on one core, as on a laptop doing something else. Each run appends to
 ``results/test_command.json``: the commit, wall seconds in all, pytest's own seconds, test
-counts and the slowest items (from its JUnit report), the peak memory of the largest process,
-whether it ran beside a busy process, its exit status and the host facts. The README's and
-docs' test-command times are read from there.
+counts, the slowest items and the seconds per file (from its JUnit report), the peak memory of
+the largest process, whether it ran beside a busy process, its exit status and the host facts.
+The README's and docs' test-command times are read from there.
 
 This is a tool, not library: it takes as long as the test command itself, per run.
 """
@@ -48,6 +48,16 @@ def _junit_counts(path: Path) -> dict[str, float]:
     counts: dict[str, float] = {key: sum(int(s.get(key, 0)) for s in suites) for key in keys}
     counts["pytest_seconds"] = round(sum(float(s.get("time", 0.0)) for s in suites), 1)
     return counts
+
+
+def _by_file(path: Path) -> dict[str, float]:
+    """Seconds per test file of a JUnit report (its class name: a notebook, or a test module),
+    slowest first: what each worker carries."""
+    totals: dict[str, float] = {}
+    for case in ElementTree.parse(path).getroot().iter("testcase"):
+        name = case.get("classname", "")
+        totals[name] = totals.get(name, 0.0) + float(case.get("time", 0))
+    return {k: round(v, 1) for k, v in sorted(totals.items(), key=lambda kv: -kv[1])}
 
 
 def _slowest(path: Path, n: int = SLOWEST) -> list[list[Any]]:
@@ -97,6 +107,7 @@ def time_once(busy: bool) -> dict[str, Any]:
             "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024),
             **(_junit_counts(junit) if junit.is_file() else {}),
             "slowest": _slowest(junit) if junit.is_file() else [],
+            "by_file": _by_file(junit) if junit.is_file() else {},
             "versions": versions(),
         }
         if status != 0:

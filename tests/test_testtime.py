@@ -32,6 +32,11 @@ def test_the_slowest_items_are_listed_slowest_first(tmp_path):
         '<testcase classname="tests.test_b" name="mid" time="1.5"/>'
         "</testsuite></testsuites>"
     )
+    assert testtime._by_file(path) == {
+        "notebooks/05.ipynb": 7.0,
+        "tests.test_b": 1.5,
+        "tests.test_a": 0.5,
+    }
     assert testtime._slowest(path, 2) == [
         ["notebooks/05.ipynb::Cell 3", 7.0],
         ["tests.test_b::mid", 1.5],
