@@ -42,7 +42,7 @@ def test_the_full_grid_is_the_papers_values_on_every_maze():
     assert {r.maze for r in runs} == {"hallway", "rooms", "spiral"}
     assert AblationRun("kmax", "20", "spiral", 0).run_id == "kmax-20-spiral-s0"
     quick = ablation_runs(QUICK, studies=["maps"])
-    assert [r.value for r in quick] == ["joint", "quasimetric"]
+    assert [r.value for r in quick] == ["quasimetric"]
     with pytest.raises(ValueError, match="select no run"):
         ablation_runs(QUICK, mazes=[])
 
@@ -247,8 +247,8 @@ def test_cli_status(tmp_path, monkeypatch, capsys):
     assert command_line(["ablations", "status", "--profile", "quick", "--studies", "clusters"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == f"records in {ablations.results_folder(QUICK)}"
-    assert [line.split()[:2] for line in lines[2:4]] == [["clusters", "8"], ["clusters", "32"]]
-    assert lines[-1].split() == ["total", "0", "0", "0", "2"]
+    assert [line.split()[:2] for line in lines[2:3]] == [["clusters", "8"]]
+    assert lines[-1].split() == ["total", "0", "0", "0", "1"]
     with pytest.raises(SystemExit):
         command_line(["ablations", "run", "--jobs", "0"])
 

@@ -175,10 +175,11 @@ def _quick_studies() -> dict[str, AblationConfig | ExoConfig | ArmConfig]:
         "ablation": AblationConfig(
             mazes=("hallway",),
             seeds=(0,),
-            # table2's "psi" would repeat kmax 10's run: the same model scored by the same planner.
+            # One run per study, each code path once (the claims are checked on the committed
+            # full-profile records); table2's "psi" would repeat kmax 10's run.
             studies=("clusters", "maps", "kmax"),
-            cluster_counts=(8, 32),
-            map_variants=("joint", "quasimetric"),
+            cluster_counts=(8,),
+            map_variants=("quasimetric",),
             k_max_values=(10,),
             random_pairs=500,
             local_pairs=500,
