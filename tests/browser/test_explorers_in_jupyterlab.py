@@ -37,7 +37,6 @@ RUN_SECONDS = 900
 EXPLORERS = {
     "00_mazes_and_data.ipynb": "slider",
     "03_clustering_figures.ipynb": "slider",
-    "05_hierarchical_planning.ipynb": "dropdown",
     "07_exogenous_noise.ipynb": "dropdown",
     "09_ablations.ipynb": "dropdown",
 }
