@@ -42,7 +42,7 @@ def test_the_full_grid_is_the_papers_values_on_every_maze():
     assert {r.maze for r in runs} == {"hallway", "rooms", "spiral"}
     assert AblationRun("kmax", "20", "spiral", 0).run_id == "kmax-20-spiral-s0"
     quick = ablation_runs(QUICK, studies=["maps"])
-    assert [r.value for r in quick] == ["quasimetric"]
+    assert [r.value for r in quick] == ["joint"]
     with pytest.raises(ValueError, match="select no run"):
         ablation_runs(QUICK, mazes=[])
 

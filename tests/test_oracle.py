@@ -258,3 +258,21 @@ def test_near_misses_are_pooled_over_every_record():
     pooled = decomposition.pooled_near_misses(metrics, "default")
     np.testing.assert_array_equal(pooled["closest_px"], [3.5, 5.0, 6.0])
     np.testing.assert_array_equal(pooled["final_px"], [4.0, 5.0, 9.0])
+
+
+def test_committed_decomposition_records_are_current():
+    # Notebook 10 runs its grid before it reads it: a record that no longer counts as finished
+    # (another configuration, or a checkpoint it lists now holding other weights, such as a
+    # model shipped since) would be run again there.
+    from pathlib import Path
+
+    from pclast_lite.experiments import runner
+
+    full = Settings.for_profile("full")
+    folder = Path(__file__).resolve().parents[1] / "results" / "10_decomposition"
+    runs = decomposition.decomposition_runs(full)
+    checksums = runner.walk_checksums(runs, full)
+    stale = [
+        r.run_id for r in runs if not runner.is_finished(r, full, folder, checksums[r.walk_key])
+    ]
+    assert not stale, stale

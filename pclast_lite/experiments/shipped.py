@@ -14,6 +14,9 @@ from typing import Any
 SEED = 0
 """The training seed of every shipped model (the lessons' seed)."""
 
+LAST_STEP_PX = 5.0
+"""The moves a landing model is checked on: at most this long (the last step's)."""
+
 
 @dataclass(frozen=True)
 class Artifact:
@@ -87,6 +90,32 @@ def _maze_refits(maze: str) -> Artifact:
     )
 
 
+def _maze_landing(maze: str) -> Artifact:
+    """Notebook 10's landing model: the last step's action from the two one-hot images."""
+
+    def build() -> Any:
+        from pclast_lite.representation.landing import get_landing
+
+        return get_landing(maze, SEED, _full())
+
+    def metric(landing: Any) -> float:
+        import dataclasses
+
+        import numpy as np
+
+        from pclast_lite.representation.landing import action_errors
+        from pclast_lite.representation.refine import get_refined
+
+        model, refits = get_refined(maze, SEED, _full())
+        with_landing = dataclasses.replace(refits, landing=landing)
+        errors = action_errors(maze, model, with_landing, 20_000, SEED + 1)
+        return float(np.mean(errors["landing"][errors["size"] <= LAST_STEP_PX]))
+
+    return Artifact(
+        f"{maze}-landing", ("10",), build, metric, "action error on moves of at most 5 px, px"
+    )
+
+
 def _forward_study() -> Artifact:
     """Notebook 04's refitted δ variants on Hallway (lengths and designs)."""
 
@@ -152,6 +181,7 @@ def artifacts() -> dict[str, Artifact]:
     """Every shipped artifact, in the order they are packed (a model before its refits)."""
     found = [_maze_model(m) for m in ("hallway", "rooms", "spiral")]
     found += [_maze_refits(m) for m in ("hallway", "rooms", "spiral")]
+    found.append(_maze_landing("hallway"))  # the quick profile's maze: the tests train none
     found.append(_forward_study())
     found += [_arm_model(), _arm_model("pooled"), _arm_model("cnn")]
     return {artifact.name: artifact for artifact in found}

@@ -175,11 +175,12 @@ def _quick_studies() -> dict[str, AblationConfig | ExoConfig | ArmConfig]:
         "ablation": AblationConfig(
             mazes=("hallway",),
             seeds=(0,),
-            # One run per study, each code path once (the claims are checked on the committed
-            # full-profile records); table2's "psi" would repeat kmax 10's run.
+            # One run per study (notebook 09 compares the joint map's measures with the
+            # committed record and with kmax 10's, the same model); the claims are checked on
+            # the committed full-profile records. table2's "psi" would repeat kmax 10's run.
             studies=("clusters", "maps", "kmax"),
             cluster_counts=(8,),
-            map_variants=("quasimetric",),
+            map_variants=("joint",),
             k_max_values=(10,),
             random_pairs=500,
             local_pairs=500,
