@@ -104,6 +104,33 @@ def test_eval_settings_of_the_profiles():
     assert (full.pairs, full.training_seeds) == (100, (0, 1, 2))
     assert full.mazes == ("hallway", "rooms", "spiral")
     assert (quick.training_seeds, quick.mazes) == ((0,), ("hallway",))
+    assert (full.long_budget, full.long_rate_key) == (100, "success_rate_100")
+    assert (quick.long_budget, quick.long_rate_key) == (30, "success_rate_30")
+    # The full profile's records and cache keys were written before the field existed.
+    assert "long_budget" not in full.to_dict() and quick.to_dict()["long_budget"] == 30
+
+
+def test_long_budget_sets_how_far_a_row_runs_and_which_rate_it_reports(
+    tiny_model, monkeypatch, tmp_cache
+):
+    monkeypatch.setattr(planner_rows, "get_dataset", lambda maze, config: pl.collect(maze, 500, 0))
+    dataset = pl.collect(HALLWAY, 500, 0)
+    for long_budget in (30, 45):
+        settings = dataclasses.replace(
+            Settings.for_profile("quick"),
+            eval=EvalConfig(pairs=3, mazes=("hallway",), long_budget=long_budget),
+            planner=PlannerConfig(horizon=1, iterations=1, samples=4, elites=2),
+            abstraction=AbstractionConfig(clusters=(4,)),
+        )
+        results = planner_rows.score_rows(
+            tiny_model, _refined(tiny_model), dataset, ["low-level + PCLaSt"], settings, 0
+        )
+        _, summary = results["low-level + PCLaSt"]
+        rates = sorted(k for k in summary if k.startswith("success_rate_"))
+        assert rates == sorted({"success_rate_30", f"success_rate_{long_budget}"})
+        assert summary["success_rate"] <= summary[settings.eval.long_rate_key]
+    with pytest.raises(ValueError, match="long_budget must be an int in \\[30, 10000\\]"):
+        EvalConfig(long_budget=29)
 
 
 def test_evaluate_rows_rejects_unknown_rows():

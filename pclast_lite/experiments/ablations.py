@@ -57,8 +57,9 @@ STUDY_ROWS = {
 """The planner row each study scores (paper: Fig. 9 is the 2-level planner, Fig. 8 and Table 2
 the n-level one)."""
 
-PLANNER_KEYS = ("success_rate", "spl", "near_rate", "search_ms", "success_rate_100")
-"""The planner summary keys a record keeps."""
+PLANNER_KEYS = ("success_rate", "spl", "near_rate", "search_ms")
+"""The planner summary keys a record keeps, beside success at the long budget
+(``EvalConfig.long_rate_key``: ``success_rate_100`` in the full profile)."""
 
 # The study's costs on one core, longest first: a new model, a refitted ψ, a planner only.
 _COST_RANK = {"kmax": 0, "table2": 0, "maps": 1, "clusters": 2}
@@ -323,7 +324,7 @@ def execute(run: AblationRun, settings: Settings, dataset: TransitionDataset) ->
         measures.update(probe_measure(model, dataset, settings, run.seed))
     row = STUDY_ROWS[run.study]
     _, summary = score_rows(model, refined, dataset, [row], changed, run.seed)[row]
-    measures.update({key: summary[key] for key in PLANNER_KEYS})
+    measures.update({key: summary[key] for key in (*PLANNER_KEYS, changed.eval.long_rate_key)})
     return {"metrics": {**measures, **extra}}
 
 

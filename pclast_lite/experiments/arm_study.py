@@ -18,7 +18,7 @@ import dataclasses
 import numpy as np
 import torch
 
-from pclast_lite.core.config.planning import PlannerConfig
+from pclast_lite.core.config.planning import LONG_BUDGET, PlannerConfig
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.config.studies import ArmConfig
 from pclast_lite.data.arm import ArmDataset
@@ -32,7 +32,7 @@ from pclast_lite.evaluation.harness import (
     truncate,
 )
 from pclast_lite.evaluation.metrics import fit_probe, kmeans, probe_rmse
-from pclast_lite.experiments.planner_rows import FIXED_BUDGET, LONG_BUDGET, PLANNER_ROWS
+from pclast_lite.experiments.planner_rows import PLANNER_ROWS, budget_rates
 from pclast_lite.planning.hierarchy import Hierarchy, build_hierarchy
 from pclast_lite.planning.planner import Planner
 from pclast_lite.representation.networks import PclastModel
@@ -142,10 +142,7 @@ def evaluate_arm_rows(
         planner = Planner(model, planner_config, hierarchy, levels, cost, seed=seed)
         episodes, timing = evaluate(planner, long, make_env=arm_env)
         standard = [truncate(e, int(b)) for e, b in zip(episodes, pairs.budgets, strict=True)]
-        summary = summarize(standard, pairs)
-        for budget in (FIXED_BUDGET, LONG_BUDGET):
-            wins = [truncate(e, budget).success for e in episodes]
-            summary[f"success_rate_{budget}"] = 100.0 * float(np.mean(wins))
+        summary = summarize(standard, pairs) | budget_rates(episodes, LONG_BUDGET)
         summary["seconds"] = timing["seconds"]
         results[row] = (standard, summary)
     return results

@@ -42,7 +42,6 @@ from pclast_lite.evaluation.harness import (
     mean_and_standard_error,
 )
 from pclast_lite.experiments.planner_rows import (
-    LONG_BUDGET,
     OUTCOME_KEYS,
     failure_classes,
     planner_networks,
@@ -72,14 +71,14 @@ in the default planner (no truth)."""
 
 SUMMARY_KEYS = (
     "success_rate",
-    "success_rate_100",
     "spl",
     "near_rate",
     "mean_optimal_steps",
     "step_ms",
     *(f"{key.replace(' ', '_')}_rate" for key in OUTCOME_KEYS),
 )
-"""The summary keys a record keeps per row."""
+"""The summary keys a record keeps per row, beside success at the long budget
+(``EvalConfig.long_rate_key``: ``success_rate_100`` in the full profile)."""
 
 
 @dataclass(frozen=True)
@@ -227,17 +226,19 @@ def score_decomposition(
     maze = dataset.maze
     hierarchy = build_hierarchy(mapped_walk(model, dataset), settings.abstraction)
     pairs = evaluation_set(maze, settings.eval)
-    long = dataclasses.replace(pairs, budgets=np.maximum(pairs.budgets, LONG_BUDGET))
+    long_budget = settings.eval.long_budget
+    long = dataclasses.replace(pairs, budgets=np.maximum(pairs.budgets, long_budget))
+    keys = (*SUMMARY_KEYS, settings.eval.long_rate_key)
     out = {}
     for row in (*ROWS, *FIX_ROWS):
         agent = row_agent(row, model, refined, hierarchy, maze, settings, seed)
         episodes, timing = evaluate(agent, long)
         truths = ROWS.get(row, ())
         graph = hierarchy if truths is not None and "geodesic" not in truths else None
-        standard, summary = summarize_row(episodes, pairs, model, graph)
+        standard, summary = summarize_row(episodes, pairs, model, graph, long_budget)
         # The classes near_miss_rate counts, so that the distances are of the same episodes.
         classes = failure_classes(standard, pairs, model, graph)
-        out[row] = {key: summary[key] for key in SUMMARY_KEYS}
+        out[row] = {key: summary[key] for key in keys}
         out[row]["seconds"] = timing["seconds"]
         out[row].update(near_miss_distances(standard, pairs, classes))
     return out

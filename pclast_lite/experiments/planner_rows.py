@@ -3,11 +3,12 @@
 A row is a low-level cost and a number of levels n (paper §4.4: n = 1 is the low-level planner
 alone). :func:`evaluate_rows` builds one trained model's abstraction and scores every row on the
 harness's pairs; :func:`evaluate_grid` does that for every maze and seed of the settings, in
-worker processes. Each row runs once with a step budget of at least :data:`LONG_BUDGET`, and its
-success is read off the same episodes at three budgets: the harness's ⌈2 · optimal⌉ + 10 (the
-headline numbers), 30 steps and 100 steps. Every failed episode is sorted by
-:func:`~pclast_lite.evaluation.harness.outcome`, plus ``no path`` when the abstract graph (the
-nucleus filter) leaves no path from the start's cluster to the goal's.
+worker processes. Each row runs once with a step budget of at least ``EvalConfig.long_budget``
+(100 steps in the full profile), and its success is read off the same episodes at three budgets:
+the harness's ⌈2 · optimal⌉ + 10 (the headline numbers), 30 steps and the long budget. Every
+failed episode is sorted by :func:`~pclast_lite.evaluation.harness.outcome`, plus ``no path``
+when the abstract graph (the nucleus filter) leaves no path from the start's cluster to the
+goal's.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from pclast_lite.core.config.base import expect_type
-from pclast_lite.core.config.planning import PLANNER_ROWS
+from pclast_lite.core.config.planning import FIXED_BUDGET, LONG_BUDGET, PLANNER_ROWS
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.device import run_parallel
 from pclast_lite.data.maze import TransitionDataset, get_dataset
@@ -38,13 +39,6 @@ from pclast_lite.representation.landing import get_landing
 from pclast_lite.representation.networks import PclastModel, RefinedNetworks
 from pclast_lite.representation.refine import get_refined
 from pclast_lite.representation.training import planning_model
-
-LONG_BUDGET = 100
-"""Every episode may run this long (or its harness budget, if larger); shorter budgets are
-read off the same episodes."""
-
-FIXED_BUDGET = 30
-"""The official code's fixed episode length, one of the budgets success is reported at."""
 
 OUTCOME_KEYS = ("no path", "near miss", "pinned", "detour")
 """The failure classes counted in every row's summary (as ``<class>_rate``, % of episodes)."""
@@ -90,22 +84,32 @@ def failure_classes(
     return classes
 
 
+def budget_rates(episodes: list[Episode], long_budget: int) -> dict[str, float]:
+    """Success (%) of ``episodes`` (run with a budget of at least ``long_budget``) read at
+    :data:`~pclast_lite.core.config.planning.FIXED_BUDGET` and at ``long_budget`` steps, as
+    ``success_rate_<budget>``."""
+    rates = {}
+    for budget in sorted({FIXED_BUDGET, long_budget}):
+        wins = [truncate(e, budget).success for e in episodes]
+        rates[f"success_rate_{budget}"] = 100.0 * float(np.mean(wins))
+    return rates
+
+
 def summarize_row(
     episodes: list[Episode],
     pairs: EvaluationSet,
     model: PclastModel,
     hierarchy: Hierarchy | None,
+    long_budget: int = LONG_BUDGET,
 ) -> tuple[list[Episode], dict[str, float]]:
-    """Episodes run with a long budget, scored at the harness budget, 30 and 100 steps.
+    """Episodes run with a budget of ``long_budget`` steps (or more), scored at the harness
+    budget, at :data:`~pclast_lite.core.config.planning.FIXED_BUDGET` and at ``long_budget``.
 
     The summary is the harness's at its own budget plus ``success_rate_30``,
-    ``success_rate_100`` and the ``<failure class>_rate`` of :data:`OUTCOME_KEYS`.
+    ``success_rate_<long_budget>`` and the ``<failure class>_rate`` of :data:`OUTCOME_KEYS`.
     """
     standard = [truncate(e, int(b)) for e, b in zip(episodes, pairs.budgets, strict=True)]
-    summary = summarize(standard, pairs)
-    for budget in (FIXED_BUDGET, LONG_BUDGET):
-        wins = [truncate(e, budget).success for e in episodes]
-        summary[f"success_rate_{budget}"] = 100.0 * float(np.mean(wins))
+    summary = summarize(standard, pairs) | budget_rates(episodes, long_budget)
     classes = failure_classes(standard, pairs, model, hierarchy)
     for key in OUTCOME_KEYS:
         summary[f"{key.replace(' ', '_')}_rate"] = 100.0 * float(
@@ -170,7 +174,8 @@ def score_rows(
     maze = dataset.maze
     hierarchy = build_hierarchy(mapped_walk(model, dataset), settings.abstraction)
     pairs = evaluation_set(maze, settings.eval)
-    long = dataclasses.replace(pairs, budgets=np.maximum(pairs.budgets, LONG_BUDGET))
+    long_budget = settings.eval.long_budget
+    long = dataclasses.replace(pairs, budgets=np.maximum(pairs.budgets, long_budget))
     results = {}
     for row in rows:
         cost, levels = PLANNER_ROWS[row]
@@ -178,7 +183,8 @@ def score_rows(
             model, settings.planner, hierarchy, levels, cost, seed=seed, refined=refined
         )
         episodes, timing = evaluate(planner, long)
-        standard, summary = summarize_row(episodes, pairs, model, hierarchy if levels > 1 else None)
+        graph = hierarchy if levels > 1 else None
+        standard, summary = summarize_row(episodes, pairs, model, graph, long_budget)
         summary["seconds"] = timing["seconds"]
         results[row] = (standard, summary)
     return results

@@ -6,7 +6,7 @@ low-level planner (:class:`PlannerConfig`), notebook 04's forward-model study
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 from pclast_lite.core.config.base import (
     _Config,
@@ -182,9 +182,18 @@ class ForwardStudyConfig(_Config):
         _positive_int("design_steps", self.design_steps)
 
 
+FIXED_BUDGET = 30
+"""The official code's fixed episode length: a planner row's success is also read at it."""
+
+LONG_BUDGET = 100
+"""The full protocol's long budget (:attr:`EvalConfig.long_budget`; the arm's rows use it too)."""
+
+
 @dataclass(frozen=True)
 class EvalConfig(_Config):
     """The planning harness: evaluation pairs, step budget and training seeds."""
+
+    ADDED_LATER: ClassVar[tuple[str, ...]] = ("long_budget",)
 
     pairs: int = 100
     """Start/goal pairs per maze, drawn uniformly from free space (paper: 100)."""
@@ -203,6 +212,17 @@ class EvalConfig(_Config):
 
     budget_extra: int = 10
     """Added to the scaled optimum, so that short trips still leave room to correct."""
+
+    long_budget: int = LONG_BUDGET
+    """A planner row's episodes may run this many steps (or their own budget, if larger), and
+    success is read off the same episodes at their budget, at :data:`FIXED_BUDGET` and at this
+    one (:attr:`long_rate_key`). At least :data:`FIXED_BUDGET`; the quick profile uses it, since
+    a failed episode runs to this budget."""
+
+    @property
+    def long_rate_key(self) -> str:
+        """The summary key of success at :attr:`long_budget`: ``success_rate_<long_budget>``."""
+        return f"success_rate_{self.long_budget}"
 
     def __post_init__(self) -> None:
         _positive_int("pairs", self.pairs)
@@ -223,4 +243,12 @@ class EvalConfig(_Config):
         ):
             raise ValueError(
                 f"budget_extra must be an int in [0, 10000]; got {self.budget_extra!r}"
+            )
+        if (
+            isinstance(self.long_budget, bool)
+            or not isinstance(self.long_budget, int)
+            or not FIXED_BUDGET <= self.long_budget <= 10_000
+        ):
+            raise ValueError(
+                f"long_budget must be an int in [{FIXED_BUDGET}, 10000]; got {self.long_budget!r}"
             )

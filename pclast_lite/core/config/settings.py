@@ -158,7 +158,9 @@ def _quick() -> Settings:
     return replace(
         paper,
         probe=ProbeConfig(steps=2000),
-        eval=EvalConfig(pairs=25, training_seeds=(0,), mazes=("hallway",)),
+        # A failed planner episode runs to the long budget: 30 steps instead of 100 halves the
+        # planner grids' time (their success at 100 steps is read on the full records).
+        eval=EvalConfig(pairs=25, training_seeds=(0,), mazes=("hallway",), long_budget=30),
         ppo=PPOConfig(image_steps=4096, representation_steps=4096, curve_points=2),
         cql=CQLConfig(gradient_steps=200, curve_points=2),
         rig=RIGConfig(env_steps=1500, learning_starts=500, vae_steps=200, curve_points=2),
