@@ -32,7 +32,7 @@ from pclast_lite.core.io import write_json
 ROOT = Path(__file__).resolve().parents[1]
 BUSY_LOOP = "while True: pass"
 """What the competing process runs: one core's worth of pure-Python work."""
-SLOWEST = 20
+SLOWEST = 40
 """How many of the slowest test items a run's entry lists: where to look to make it shorter."""
 
 

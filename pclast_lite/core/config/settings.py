@@ -163,10 +163,10 @@ def _quick() -> Settings:
         eval=EvalConfig(pairs=25, training_seeds=(0,), mazes=("hallway",), long_budget=30),
         ppo=PPOConfig(image_steps=4096, representation_steps=4096, curve_points=2),
         cql=CQLConfig(gradient_steps=200, curve_points=2),
-        rig=RIGConfig(env_steps=1500, learning_starts=500, vae_steps=200, curve_points=2),
+        rig=RIGConfig(env_steps=1000, learning_starts=300, vae_steps=200, curve_points=2),
         map_fit=MapFitConfig(steps=200),
         # The ladder ends at the paper's refit, the shipped one (nothing to train).
-        forward_study=ForwardStudyConfig(lengths=(250, 500, 20_000), design_steps=250),
+        forward_study=ForwardStudyConfig(lengths=(100, 20_000), design_steps=100),
         **_quick_studies(),
     )
 
