@@ -372,3 +372,29 @@ def test_probe_errors_on_a_representation_that_is_the_truth():
     errors = probe_errors(Truth("truth", CompactEncoder(8, 8)), data, ProbeConfig(steps=400))
     assert errors["agent_px"] < 0.25 * errors["agent_chance_px"]
     assert errors["distractor_share_of_chance"] > 0.95
+
+
+def test_cluster_fragmentation_clusters_config_cluster_states_of_the_walk():
+    from pclast_lite.experiments.exo_study import cluster_fragmentation
+    from pclast_lite.representation.registry import Representation
+
+    data = collect_exo("hallway", "random", 2000, CONFIG, seed=0)
+
+    class Position(Representation):
+        # Features are the agent's tile pixel: its clusters are compact patches of the maze.
+        def features(self, index, batch=0):
+            return np.stack(np.divmod(index[:, 0], 100), axis=1).astype(np.float32) / 25
+
+    config = replace(CONFIG, clusters=4, cluster_states=500)
+    share, positions, labels = cluster_fragmentation(
+        Position("position", CompactEncoder(8, 8)), data, config, 0
+    )
+    assert positions.shape == (500, 2) and labels.shape == (500,)
+    assert set(labels.tolist()) == {0, 1, 2, 3} and 0.0 <= share <= 1.0
+    # More states than the walk has: all of them.
+    everything = replace(config, cluster_states=10**6)
+    position = Position("position", CompactEncoder(8, 8))
+    _, positions, _ = cluster_fragmentation(position, data, everything, 0)
+    assert len(positions) == len(data.states)
+    with pytest.raises(TypeError, match="config"):
+        cluster_fragmentation(position, data, 4, 0)

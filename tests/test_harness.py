@@ -1,5 +1,6 @@
 """The harness: evaluation pairs, SPL on hand-computed paths, episodes, summaries, timing."""
 
+import dataclasses
 import math
 import time
 
@@ -7,8 +8,10 @@ import numpy as np
 import pytest
 
 from pclast_lite.core.config.planning import EvalConfig
+from pclast_lite.data.archive import read_archive, write_archive
 from pclast_lite.envs.maze import HALLWAY, Maze
 from pclast_lite.envs.observation import pixel_center
+from pclast_lite.evaluation import harness
 from pclast_lite.evaluation.harness import (
     Agent,
     Episode,
@@ -202,3 +205,50 @@ def test_truncation_is_the_run_with_a_shorter_budget():
     short = truncate(full, 2)
     assert not short.success and short.steps == 2 and short.parts == {"solve": [1.0, 2.0]}
     np.testing.assert_array_equal(short.positions, full.positions[:3])
+
+
+# --- the evaluation sets' disk cache ------------------------------------------------------------
+
+
+def _small_rooms() -> EvalConfig:
+    return EvalConfig(pairs=6, mazes=("rooms",), training_seeds=(0,))
+
+
+def test_an_evaluation_set_is_cached_and_read_back_without_the_oracle(tmp_cache, monkeypatch):
+    config = _small_rooms()
+    first = evaluation_set("rooms", config)
+    files = list((tmp_cache / "pairs").glob("rooms-*.npz"))
+    assert len(files) == 1
+
+    def no_oracle(maze):
+        raise AssertionError("the cached set must not rebuild the geodesic oracle")
+
+    real_oracle = harness.oracle
+    monkeypatch.setattr(harness, "oracle", no_oracle)
+    again = evaluation_set("rooms", config)
+    for name in ("starts", "goals", "optimal_steps", "optimal_length", "budgets"):
+        assert np.array_equal(getattr(first, name), getattr(again, name)), name
+        assert getattr(first, name).dtype == getattr(again, name).dtype, name
+    # Another budget rule reuses the same file; another pair count writes its own.
+    evaluation_set("rooms", dataclasses.replace(config, budget_extra=3))
+    monkeypatch.setattr(harness, "oracle", real_oracle)
+    evaluation_set("rooms", dataclasses.replace(config, pairs=7))
+    assert len(list((tmp_cache / "pairs").glob("rooms-*.npz"))) == 2
+
+
+def test_a_damaged_or_edited_cached_evaluation_set_is_refused(tmp_cache):
+    config = _small_rooms()
+    evaluation_set("rooms", config)
+    (path,) = (tmp_cache / "pairs").glob("rooms-*.npz")
+    arrays, meta = read_archive(path, harness._PAIR_ARRAYS)
+    # Edited optimal steps under the old meta record: the arrays' checksum catches it.
+    edited = {**arrays, "optimal_steps": arrays["optimal_steps"] + 1}
+    write_archive(path, edited, {k: v for k, v in meta.items() if k != "meta_sha256"})
+    with pytest.raises(ValueError, match="delete it to compute them again"):
+        evaluation_set("rooms", config)
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    path.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=str(path.name)):
+        evaluation_set("rooms", config)
+    assert path.read_bytes() == bytes(data)  # refused, never replaced

@@ -229,8 +229,9 @@ def test_a_new_wall_layout_end_to_end(tmp_cache):
         assert len(episodes) == 3 and 0.0 <= summary["success_rate"] <= 100.0
         assert all(maze.is_free(e.positions).all() for e in episodes)
     files = [p for p in tmp_cache.rglob("zigzag-*") if p.suffix != ".lock"]
-    # one walk, one model, and the refitted δ and f₁ in a file each
-    assert sorted(p.parent.name for p in files) == ["datasets", "models", "refined", "refined"]
+    # one walk, one model, the refitted δ and f₁ in a file each and the pairs' optimal steps
+    names = sorted(p.parent.name for p in files)
+    assert names == ["datasets", "models", "pairs", "refined", "refined"]
 
 
 @pytest.mark.parametrize(

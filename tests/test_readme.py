@@ -89,7 +89,7 @@ def test_own_maze_example_runs(tmp_cache):
     maze = namespace["maze"]
     assert len(episodes) == 3 and all(maze.is_free(e.positions).all() for e in episodes)
     assert summary["success_rate"] == pytest.approx(100 * np.mean([e.success for e in episodes]))
-    assert sorted(p.name for p in tmp_cache.iterdir()) == ["datasets", "models", "refined"]
+    assert sorted(p.name for p in tmp_cache.iterdir()) == ["datasets", "models", "pairs", "refined"]
 
 
 def _resolve(dotted: str) -> object:

@@ -26,12 +26,15 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from pclast_lite.core.cache import cache_dir
 from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.planning import EvalConfig
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.config.studies import ArmConfig
 from pclast_lite.core.device import with_threads
+from pclast_lite.core.io import arrays_sha256, json_sha256
 from pclast_lite.core.progress import progress
+from pclast_lite.data.archive import SCHEMA_VERSION, read_archive, write_archive
 from pclast_lite.envs.arm import ACTION_SCALE, PlanarArm
 from pclast_lite.envs.arm_kinematics import end_effector
 from pclast_lite.envs.arm_reach import ArmReachEnv
@@ -104,10 +107,58 @@ def evaluation_set(maze: Maze | str, config: EvalConfig) -> EvaluationSet:
         far = np.linalg.norm(a - b, axis=1) >= SUCCESS_DISTANCE
         starts, goals = np.concatenate([starts, a[far]]), np.concatenate([goals, b[far]])
     starts, goals = starts[: config.pairs], goals[: config.pairs]
-    geodesic = oracle(maze)
-    optimal = geodesic.optimal_steps(starts, goals)
+    optimal, length = _optimal_paths(maze, starts, goals, config)
     budgets = np.ceil(config.budget_factor * optimal).astype(np.int64) + config.budget_extra
-    return EvaluationSet(maze, starts, goals, optimal, geodesic.distance(starts, goals), budgets)
+    return EvaluationSet(maze, starts, goals, optimal, length, budgets)
+
+
+PAIRS_VERSION = 1
+"""Version of the rules behind a cached evaluation set's optimal steps and lengths (the step and
+grid graphs of :mod:`pclast_lite.envs.geometry`): bump it when they change, so that sets cached
+by older code are never read."""
+
+_PAIR_ARRAYS = ("starts", "goals", "optimal_steps", "optimal_length")
+
+
+def _optimal_paths(
+    maze: Maze, starts: np.ndarray, goals: np.ndarray, config: EvalConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Optimal step counts and geodesic lengths of the pairs, cached on disk under
+    ``<cache>/pairs/``: the step graph behind them takes about 10 s per maze and process, and
+    every planner notebook, sweep worker and test worker asks for the same pairs."""
+    key = {
+        "maze": maze.fingerprint,
+        "pairs": config.pairs,
+        "pair_seed": config.pair_seed,
+        "max_action": MAX_ACTION,
+        "version": PAIRS_VERSION,
+    }
+    path = cache_dir() / "pairs" / f"{maze.name}-{json_sha256(key)[:16]}.npz"
+    if path.exists():
+        arrays, meta = read_archive(path, _PAIR_ARRAYS)
+        stored = [arrays[name] for name in _PAIR_ARRAYS]
+        if (
+            meta.get("key") != key
+            or meta.get("arrays_sha256") != arrays_sha256(stored)
+            or not np.array_equal(arrays["starts"], starts)
+            or not np.array_equal(arrays["goals"], goals)
+        ):
+            raise ValueError(
+                f"{path}: its pairs are not those of maze {maze.name!r} with {config.pairs} "
+                f"pairs of seed {config.pair_seed}, or its arrays were edited; delete it to "
+                "compute them again"
+            )
+        return arrays["optimal_steps"], arrays["optimal_length"]
+    geodesic = oracle(maze)
+    optimal, length = geodesic.optimal_steps(starts, goals), geodesic.distance(starts, goals)
+    arrays = dict(zip(_PAIR_ARRAYS, (starts, goals, optimal, length), strict=True))
+    meta = {
+        "schema_version": SCHEMA_VERSION,
+        "key": key,
+        "arrays_sha256": arrays_sha256(arrays.values()),
+    }
+    write_archive(path, arrays, meta)
+    return optimal, length
 
 
 @dataclass

@@ -23,6 +23,7 @@ import torch
 from pclast_lite.baselines.agent import Scorer
 from pclast_lite.baselines.cql import RelabelledWalk, fit_cql
 from pclast_lite.baselines.features import Standardiser
+from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.baselines import CQLConfig
 from pclast_lite.core.config.planning import PlannerConfig
 from pclast_lite.core.config.representation import ProbeConfig
@@ -43,10 +44,6 @@ PROBE_FIT = 20_000
 
 PROBE_TEST = 5000
 """Held-out states a probe is scored on."""
-
-CLUSTER_STATES = 100_000
-"""States of the walk whose clusters are measured (all, if the walk is shorter): as notebook 03,
-enough that a cluster's cells touch; with sparse samples every cluster looks fragmented."""
 
 
 class ExoEnvFactory:
@@ -147,12 +144,15 @@ def probe_errors(
 
 
 def cluster_fragmentation(
-    representation: Representation, dataset: ExoDataset, k: int, seed: int
+    representation: Representation, dataset: ExoDataset, config: ExoConfig, seed: int
 ) -> tuple[float, np.ndarray, np.ndarray]:
-    """Fragmentation (notebook 03) of k-means clusters of the features of walk states, with
-    the positions ``(n, 2)`` and cluster labels ``(n,)`` it was measured on."""
-    pick = np.random.default_rng(seed).permutation(len(dataset.states))[:CLUSTER_STATES]
-    labels, _ = kmeans(representation.features(dataset.observation_index(pick)), k, seed)
+    """Fragmentation (notebook 03) of ``config.clusters`` k-means clusters of the features of
+    ``config.cluster_states`` walk states, with the positions ``(n, 2)`` and cluster labels
+    ``(n,)`` it was measured on."""
+    expect_type("config", config, ExoConfig)
+    pick = np.random.default_rng(seed).permutation(len(dataset.states))[: config.cluster_states]
+    features = representation.features(dataset.observation_index(pick))
+    labels, _ = kmeans(features, config.clusters, seed)
     positions = dataset.states[pick]
     return float(fragmentation(dataset.maze, positions, labels)["overall"]), positions, labels
 

@@ -196,6 +196,8 @@ def _quick_studies() -> dict[str, AblationConfig | ExoConfig | ArmConfig]:
             cql_steps=20,
             probe_steps=500,
             pairs=10,
+            # k-means on a third of the quick walk: its fragmentation is shown, not asserted.
+            cluster_states=10_000,
         ),
         "arm": ArmConfig(
             walk_transitions=30_000,

@@ -187,7 +187,12 @@ class ExoConfig(_Config):
     They apply to the inverse-model representations (``acro``, ``pclast``, ``inverse``).
     """
 
-    ADDED_LATER: ClassVar[tuple[str, ...]] = ("encoder_weight_decay", "group_lasso", "vq_codes")
+    ADDED_LATER: ClassVar[tuple[str, ...]] = (
+        "encoder_weight_decay",
+        "group_lasso",
+        "vq_codes",
+        "cluster_states",
+    )
 
     walk_transitions: int = 200_000
     """Length of the random walk every representation is trained on."""
@@ -243,6 +248,10 @@ class ExoConfig(_Config):
     clusters: int = 16
     """k of the k-means clusters whose fragmentation is measured."""
 
+    cluster_states: int = 100_000
+    """Walk states whose clusters are measured (all, if the walk is shorter): as notebook 03,
+    enough that a cluster's cells touch; with sparse samples every cluster looks fragmented."""
+
     seed: int = 0
     """Seed of the datasets, of every training and of the evaluation environment."""
 
@@ -261,7 +270,7 @@ class ExoConfig(_Config):
             _positive_int(name, getattr(self, name))
         for name in ("cql_steps", "probe_steps", "pairs", "episode_steps", "batch_size"):
             _positive_int(name, getattr(self, name))
-        for name in ("grid", "clusters"):
+        for name in ("grid", "clusters", "cluster_states"):
             _positive_int(name, getattr(self, name))
         for name in ("distractors", "layout_seed", "curl_shift", "seed"):
             _non_negative_int(name, getattr(self, name))
