@@ -13,8 +13,6 @@ the folded elbow can force a detour. Budgets are the mazes' ⌈2 · optimal⌉ +
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import torch
 
@@ -32,7 +30,7 @@ from pclast_lite.evaluation.harness import (
     truncate,
 )
 from pclast_lite.evaluation.metrics import fit_probe, kmeans, probe_rmse
-from pclast_lite.experiments.planner_rows import PLANNER_ROWS, budget_rates
+from pclast_lite.experiments.planner_rows import PLANNER_ROWS, budget_rates, extended
 from pclast_lite.planning.hierarchy import Hierarchy, build_hierarchy
 from pclast_lite.planning.planner import Planner
 from pclast_lite.representation.networks import PclastModel
@@ -135,7 +133,7 @@ def evaluate_arm_rows(
     unknown = [row for row in rows if row not in PLANNER_ROWS]
     if unknown:
         raise ValueError(f"unknown planner rows {unknown}; accepted: {list(PLANNER_ROWS)}")
-    long = dataclasses.replace(pairs, budgets=np.maximum(pairs.budgets, LONG_BUDGET))
+    long = extended(pairs, LONG_BUDGET)
     results = {}
     for row in rows:
         cost, levels = PLANNER_ROWS[row]

@@ -43,6 +43,7 @@ from pclast_lite.evaluation.harness import (
 )
 from pclast_lite.experiments.planner_rows import (
     OUTCOME_KEYS,
+    extended,
     failure_classes,
     planner_networks,
     summarize_row,
@@ -227,7 +228,7 @@ def score_decomposition(
     hierarchy = build_hierarchy(mapped_walk(model, dataset), settings.abstraction)
     pairs = evaluation_set(maze, settings.eval)
     long_budget = settings.eval.long_budget
-    long = dataclasses.replace(pairs, budgets=np.maximum(pairs.budgets, long_budget))
+    long = extended(pairs, long_budget)
     keys = (*SUMMARY_KEYS, settings.eval.long_rate_key)
     out = {}
     for row in (*ROWS, *FIX_ROWS):

@@ -84,6 +84,12 @@ def failure_classes(
     return classes
 
 
+def extended(pairs: EvaluationSet, long_budget: int) -> EvaluationSet:
+    """``pairs`` with every budget raised to at least ``long_budget`` steps, so that success at
+    the shorter budgets can be read off the same episodes (:func:`budget_rates`)."""
+    return dataclasses.replace(pairs, budgets=np.maximum(pairs.budgets, long_budget))
+
+
 def budget_rates(episodes: list[Episode], long_budget: int) -> dict[str, float]:
     """Success (%) of ``episodes`` (run with a budget of at least ``long_budget``) read at
     :data:`~pclast_lite.core.config.planning.FIXED_BUDGET` and at ``long_budget`` steps, as
@@ -175,7 +181,7 @@ def score_rows(
     hierarchy = build_hierarchy(mapped_walk(model, dataset), settings.abstraction)
     pairs = evaluation_set(maze, settings.eval)
     long_budget = settings.eval.long_budget
-    long = dataclasses.replace(pairs, budgets=np.maximum(pairs.budgets, long_budget))
+    long = extended(pairs, long_budget)
     results = {}
     for row in rows:
         cost, levels = PLANNER_ROWS[row]
