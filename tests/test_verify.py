@@ -10,7 +10,7 @@ import pclast_lite.experiments.table1 as table1
 from pclast_lite.__main__ import main as command_line
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.experiments.runner import read_record, run_sweep
-from pclast_lite.experiments.verify import checks_path, compare_records, verify_runs
+from pclast_lite.experiments.verify import checks_path, compare_records, is_rounding, verify_runs
 
 QUICK = Settings.for_profile("quick")
 
@@ -71,6 +71,24 @@ def test_a_changed_metric_weight_or_host_is_named(grid):
     assert report["host_differences"]["cpu_capability"][1] == "AVX512"
     old = {k: v for k, v in committed.items() if k != "checkpoints"}
     assert compare_records(old, committed)["weights_identical"] is None
+
+
+def test_a_metric_summed_in_another_order_is_rounding_not_a_change(grid):
+    committed = read_record(grid[0], QUICK)
+    spl = 0.31947618435780284  # a mean over 100 episodes, and the same mean summed the other way
+    committed["metrics"] = {**committed["metrics"], "spl": spl, "success_rate": 60.0}
+    again = {**committed, "metrics": {**committed["metrics"], "spl": 0.3194761843578028}}
+    report = compare_records(committed, again)
+    assert report["metrics_identical"]
+    assert report["rounded_metrics"] == {"spl": (spl, 0.3194761843578028)}
+    assert report["changed_metrics"] == {}
+    further = {**committed, "metrics": {**committed["metrics"], "spl": spl * (1 + 1e-9)}}
+    assert compare_records(committed, further)["changed_metrics"] == {
+        "spl": (spl, spl * (1 + 1e-9))
+    }
+    assert not is_rounding(60.0, 61.0)
+    assert not is_rounding(float("nan"), float("nan"))
+    assert not is_rounding(1, 1.0000000000000002)  # an integer count is never rounded
 
 
 def test_verify_of_a_run_without_a_record_is_a_usage_error(tmp_path, monkeypatch, capsys):

@@ -17,6 +17,7 @@ of them this host reproduces.
 from __future__ import annotations
 
 import json
+import math
 import tempfile
 import time
 from datetime import UTC, datetime
@@ -36,17 +37,31 @@ def is_timing(key: str) -> bool:
     return key.endswith("_ms") or key.endswith("seconds")
 
 
+# Two floats this close are one result summed in another order (a mean over 100 episodes moves by
+# a few units in the last place when its terms are added the other way round), not two results.
+ROUNDING = 1e-12
+
+
+def is_rounding(then: Any, now: Any) -> bool:
+    """Whether two metric values differ only in float rounding (both finite floats within a
+    relative :data:`ROUNDING`)."""
+    floats = all(isinstance(v, float) and math.isfinite(v) for v in (then, now))
+    return floats and then != now and math.isclose(then, now, rel_tol=ROUNDING, abs_tol=0.0)
+
+
 def compare_records(committed: dict[str, Any], again: dict[str, Any]) -> dict[str, Any]:
     """How ``again`` (the same run, executed now) differs from ``committed``: the metrics that
-    changed (committed, now; times apart), each recorded checkpoint's weights (identical, or
-    ``None`` where the committed record predates weight digests) and the host facts that
-    differ."""
+    changed (committed, now; times and float rounding apart), each recorded checkpoint's weights
+    (identical, or ``None`` where the committed record predates weight digests) and the host
+    facts that differ."""
     differ = {
         key: (value, again["metrics"].get(key))
         for key, value in committed["metrics"].items()
         if again["metrics"].get(key) != value
     }
-    changed = {key: pair for key, pair in differ.items() if not is_timing(key)}
+    times = {key: pair for key, pair in differ.items() if is_timing(key)}
+    rounded = {key: pair for key, pair in differ.items() if key not in times and is_rounding(*pair)}
+    changed = {key: pair for key, pair in differ.items() if key not in times and key not in rounded}
     fresh = {c["file"]: c["weights_sha256"] for c in again.get("checkpoints", [])}
     weights = {
         c["file"]: fresh.get(c["file"]) == c["weights_sha256"]
@@ -58,7 +73,8 @@ def compare_records(committed: dict[str, Any], again: dict[str, Any]) -> dict[st
         "status": again["status"],
         "metrics_identical": not changed and again["status"] == "ok",
         "changed_metrics": changed,
-        "changed_times": {key: pair for key, pair in differ.items() if is_timing(key)},
+        "changed_times": times,
+        "rounded_metrics": rounded,
         "weights_identical": weights or None,
         # A fact the committed record lacks (written before it was recorded) shows as None.
         "host_differences": {
@@ -110,6 +126,9 @@ def print_reports(reports: list[dict[str, Any]]) -> None:
         print(f"{report['run_id']}: {verdict} (status {report['status']})")
         for key, (then, now) in report["changed_metrics"].items():
             print(f"  {key}: committed {then}, now {now}")
+        if report.get("rounded_metrics"):
+            rounded = ", ".join(report["rounded_metrics"])
+            print(f"  equal up to float rounding (summation order): {rounded}")
         if report["changed_times"]:
             print(f"  times (never compared): {', '.join(report['changed_times'])}")
         weights = report["weights_identical"]

@@ -213,8 +213,11 @@ def record_checks(context: Context) -> str:
             for key, (then, now) in check["changed_metrics"].items()
             if key in ("success_rate", "spl", "probe_rmse_px")
         )
+        rounded = ", ".join(check.get("rounded_metrics", {}))
         verdict = (
-            "reproduced" if check["metrics_identical"] else f"differs ({changed or 'metrics'})"
+            ("reproduced" + (f" ({rounded} up to float rounding)" if rounded else ""))
+            if check["metrics_identical"]
+            else f"differs ({changed or 'metrics'})"
         )
         host = check["versions"]
         rows.append(
