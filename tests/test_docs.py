@@ -176,3 +176,20 @@ def test_pretrained_says_when_nothing_is_shipped_and_lists_what_is(root):
     )
     table = docs.evaluate("pretrained", _context(root))
     assert "| `hallway-model` | 01, 02 | 2.5 | probe RMSE, px: 1.235 → 1.235 |" in table
+
+
+def _timed(commit: str, busy: bool, seconds: float, status: int = 0) -> dict:
+    return {"commit": commit, "busy": busy, "wall_seconds": seconds, "status": status}
+
+
+def test_repeats_are_the_runs_of_the_last_timed_commit(root):
+    assert "No run" in docs.evaluate("test_repeats", _context(root))
+    runs = [_timed("a" * 40, False, 6000.0, status=1)]
+    runs += [_timed("b" * 40, False, s) for s in (1200.0, 1260.0)]
+    runs += [_timed("b" * 40, False, 1320.0, status=1), _timed("b" * 40, True, 1800.0)]
+    _write(root / "results/test_command.json", json.dumps({"runs": runs}))
+    text = docs.evaluate("test_repeats", _context(root))
+    assert text == (
+        "Clean-clone runs of `bbbbbbbb`: alone, in a row: 2 of 3 passed (20.0 / 21.0 / 22.0"
+        " minutes); beside a CPU-bound process: 1 of 1 passed (30.0 minutes)."
+    )

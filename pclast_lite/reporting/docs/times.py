@@ -192,6 +192,28 @@ def test_command(context: Context) -> str:
 
 
 @block
+def test_repeats(context: Context) -> str:
+    """The clean-clone runs of the last timed commit: alone, in a row, and beside a busy process
+    (the test command's repeatability, in minutes)."""
+    runs = _timed_runs(context)
+    if not runs:
+        return "No run of the test command has been timed with `testtime` yet."
+    commit = runs[-1]["commit"]
+    mine = [run for run in runs if run["commit"] == commit]
+
+    def minutes(group: list[dict[str, Any]]) -> str:
+        passed = sum(run["status"] == 0 for run in group)
+        times = " / ".join(f"{run['wall_seconds'] / 60:.1f}" for run in group)
+        return f"{passed} of {len(group)} passed ({times} minutes)"
+
+    alone = [run for run in mine if not run["busy"]]
+    busy = [run for run in mine if run["busy"]]
+    parts = [f"alone, in a row: {minutes(alone)}"] if alone else []
+    parts += [f"beside a CPU-bound process: {minutes(busy)}"] if busy else []
+    return f"Clean-clone runs of `{commit[:8]}`: " + "; ".join(parts) + "."
+
+
+@block
 def test_minutes(context: Context) -> str:
     """The last timed clean-clone run of the test command that passed alone, in minutes."""
     passed = [run for run in _timed_runs(context) if run["status"] == 0 and not run["busy"]]
