@@ -236,11 +236,9 @@ def record_checks(context: Context) -> str:
             if key in ("success_rate", "spl", "probe_rmse_px")
         )
         rounded = ", ".join(check.get("rounded_metrics", {}))
-        verdict = (
-            ("reproduced" + (f" ({rounded} up to float rounding)" if rounded else ""))
-            if check["metrics_identical"]
-            else f"differs ({changed or 'metrics'})"
-        )
+        verdict = f"differs ({changed or 'metrics'})"
+        if check["metrics_identical"]:
+            verdict = f"reproduced ({rounded} up to float rounding)" if rounded else "reproduced"
         host = check["versions"]
         rows.append(
             [
