@@ -9,6 +9,7 @@ chromium and chromium-driver, and selenium from requirements-browser.txt) and ru
 them the test is skipped, saying why.
 """
 
+import json
 import os
 import shutil
 import socket
@@ -37,6 +38,7 @@ RUN_SECONDS = 900
 EXPLORERS = {
     "00_mazes_and_data.ipynb": "slider",
     "03_clustering_figures.ipynb": "slider",
+    "04_forward_model_and_low_level_planner.ipynb": "slider",
     "07_exogenous_noise.ipynb": "dropdown",
     "09_ablations.ipynb": "dropdown",
 }
@@ -57,6 +59,8 @@ def lab(tmp_path_factory):
     folder = tmp_path_factory.mktemp("lab") / "notebooks"
     shutil.copytree(ROOT / "notebooks", folder)
     (folder.parent / "pyproject.toml").write_text("")  # outputs go beside the copy, not here
+    # The committed records that notebooks read (09's ablation records, 07's full-profile run).
+    shutil.copytree(ROOT / "results", folder.parent / "results")
     port = _free_port()
     env = {**os.environ, "PCLAST_PROFILE": "quick", "PCLAST_QUIET": "1"}
     server = subprocess.Popen(
@@ -111,8 +115,22 @@ def browser():
     driver.quit()
 
 
+def _close_sessions(url: str) -> None:
+    """Shut down the kernels earlier tests started: a restored tab of a notebook whose kernel
+    still runs shows that notebook's live explorer next to the one under test."""
+    with urllib.request.urlopen(f"{url}/api/sessions?token={TOKEN}", timeout=10) as answer:
+        sessions = json.loads(answer.read())
+    for session in sessions:
+        request = urllib.request.Request(
+            f"{url}/api/sessions/{session['id']}?token={TOKEN}", method="DELETE"
+        )
+        urllib.request.urlopen(request, timeout=30).close()
+
+
 def _run_all(driver, url: str, notebook: str) -> None:
-    driver.get(f"{url}/lab/tree/{notebook}?token={TOKEN}")
+    _close_sessions(url)
+    # A workspace of its own per notebook: JupyterLab restores no tab of an earlier test.
+    driver.get(f"{url}/lab/workspaces/{notebook[:2]}/tree/{notebook}?token={TOKEN}")
     wait = WebDriverWait(driver, 180)
     wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, ".jp-Notebook .jp-Cell"))
     # The status bar reads "Python 3 (ipykernel) | Idle" once the kernel has started.
@@ -140,6 +158,12 @@ def _explorer(driver):
     return found[0] if found and found[0].find_elements(By.CSS_SELECTOR, ".pclast-view") else None
 
 
+def _all_run(driver) -> bool:
+    """No cell is running or waiting to run (no ``[*]`` prompt)."""
+    prompts = driver.find_elements(By.CSS_SELECTOR, ".jp-InputPrompt")
+    return bool(prompts) and not any("*" in prompt.text for prompt in prompts)
+
+
 def _move(driver, explorer, kind: str) -> None:
     if kind == "slider":
         handle = explorer.find_element(By.CSS_SELECTOR, ".noUi-handle")
@@ -157,6 +181,8 @@ def test_explorer_redraws_when_a_student_moves_it(lab, browser, notebook, reques
     request.addfinalizer(lambda: browser.save_screenshot(str(tmp_path / "page.png")))
     _run_all(browser, lab, notebook)
     explorer = WebDriverWait(browser, RUN_SECONDS, poll_frequency=2).until(_explorer)
+    # The kernel answers a control only between cells: wait until Run All has finished.
+    WebDriverWait(browser, RUN_SECONDS, poll_frequency=2).until(_all_run)
     browser.execute_script("arguments[0].scrollIntoView();", explorer)
     image = explorer.find_element(By.CSS_SELECTOR, ".pclast-view").get_attribute("src")
     summary = explorer.find_element(By.CSS_SELECTOR, ".pclast-summary").text
