@@ -8,6 +8,7 @@ import torch
 from gymnasium.utils.env_checker import check_env
 
 from pclast_lite import EvalConfig, Maze, collect, render_observations
+from pclast_lite.baselines import cql
 from pclast_lite.baselines.agent import (
     CURVE_PAIRS,
     LearningCurve,
@@ -549,3 +550,28 @@ def test_baseline_full_budgets():
 def test_baseline_configs_reject_bad_values(config, kwargs, match):
     with pytest.raises(ValueError, match=match):
         config(**kwargs)
+
+
+def test_cql_trains_with_the_configured_threads(monkeypatch):
+    """fit_cql, the loop every CQL run goes through (train_cql, notebook 07's offline RL), takes
+    PCLAST_THREADS threads (one by default), never torch's own count, whose threads spin beside
+    a busy process."""
+    seen = []
+
+    class StopError(Exception):
+        pass
+
+    def learner(*args):
+        seen.append(torch.get_num_threads())
+        raise StopError
+
+    monkeypatch.setattr(cql, "CQL", learner)
+    monkeypatch.delenv("PCLAST_THREADS", raising=False)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        with pytest.raises(StopError):
+            cql.fit_cql(None, None, CQLConfig(), 0)
+        assert seen == [1] and torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)

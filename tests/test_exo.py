@@ -398,33 +398,3 @@ def test_cluster_fragmentation_clusters_config_cluster_states_of_the_walk():
     assert len(positions) == len(data.states)
     with pytest.raises(TypeError, match="config"):
         cluster_fragmentation(position, data, 4, 0)
-
-
-def test_offline_rl_trains_with_the_configured_threads(monkeypatch):
-    """Offline RL is heavy work: CQL's many small steps run with PCLAST_THREADS threads (one by
-    default), never with torch's own count, which spins beside a busy process."""
-    from pclast_lite.core.config.baselines import CQLConfig
-    from pclast_lite.experiments import exo_study
-    from pclast_lite.representation.registry import Representation
-
-    seen = []
-
-    class StopError(Exception):
-        pass
-
-    def fit_cql(walk, rows, config, seed):
-        seen.append(torch.get_num_threads())
-        raise StopError
-
-    data = collect_exo("hallway", "random", 300, CONFIG, seed=0)
-    monkeypatch.setattr(exo_study, "fit_cql", fit_cql)
-    monkeypatch.delenv("PCLAST_THREADS", raising=False)
-    representation = Representation("acro", CompactEncoder(8, 8))
-    before = torch.get_num_threads()
-    torch.set_num_threads(2)
-    try:
-        with pytest.raises(StopError):
-            exo_study.offline_rl(representation, data, CQLConfig(), None, None, 0)
-        assert seen == [1] and torch.get_num_threads() == 2
-    finally:
-        torch.set_num_threads(before)

@@ -300,6 +300,7 @@ def train_cql(
     return learner.policy(), curve, losses
 
 
+@with_threads
 def fit_cql(
     walk: RelabelledWalk,
     table: np.ndarray | None,

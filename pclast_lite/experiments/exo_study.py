@@ -29,7 +29,6 @@ from pclast_lite.core.config.planning import PlannerConfig
 from pclast_lite.core.config.representation import ProbeConfig
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.config.studies import ExoConfig
-from pclast_lite.core.device import with_threads
 from pclast_lite.data.exo import ExoDataset
 from pclast_lite.envs.exo_maze import ExoMazeEnv
 from pclast_lite.envs.maze import Maze
@@ -158,7 +157,6 @@ def cluster_fragmentation(
     return float(fragmentation(dataset.maze, positions, labels)["overall"]), positions, labels
 
 
-@with_threads
 def offline_rl(
     representation: Representation,
     dataset: ExoDataset,
