@@ -53,12 +53,14 @@ def test_a_reproduced_record_is_identical_and_nothing_committed_changes(grid, mo
 
 def test_a_changed_metric_weight_or_host_is_named(grid):
     committed = read_record(grid[0], QUICK)
+    # a capability unlike the one this host recorded, so the check holds on every CPU
+    other = "AVX2" if committed["versions"]["cpu_capability"] == "AVX512" else "AVX512"
     committed["checkpoints"] = [{"file": "models/a.pt", "weights_sha256": "1" * 64}]
     again = {
         **committed,
         "metrics": {**committed["metrics"], "success_rate": 99.0},
         "checkpoints": [{"file": "models/a.pt", "weights_sha256": "2" * 64}],
-        "versions": {**committed["versions"], "cpu_capability": "AVX512"},
+        "versions": {**committed["versions"], "cpu_capability": other},
     }
     report = compare_records(committed, again)
     timed = {**committed, "metrics": {**committed["metrics"], "search_ms": 0.5}}
@@ -68,7 +70,7 @@ def test_a_changed_metric_weight_or_host_is_named(grid):
     assert not report["metrics_identical"]
     assert report["changed_metrics"] == {"success_rate": (0.0, 99.0)}
     assert report["weights_identical"] == {"models/a.pt": False}
-    assert report["host_differences"]["cpu_capability"][1] == "AVX512"
+    assert report["host_differences"]["cpu_capability"][1] == other
     old = {k: v for k, v in committed.items() if k != "checkpoints"}
     assert compare_records(old, committed)["weights_identical"] is None
 
