@@ -2,6 +2,7 @@
 
 Each command is one module's ``main``, imported only when it is chosen, so that ``--help``
 answers at once: ``table1`` (the Table 1 baselines sweep), ``ablations`` (the ablation sweep),
+``forward-study`` (notebook 04's refits of δ), ``planner-grid`` (notebooks 04-05's planner rows),
 ``decomposition`` (the planner with parts replaced by the truth), ``distractors`` (why the
 exogenous noise stays in φ),
 ``reproduce`` (run every notebook in the full profile), ``bench`` (the micro-benchmarks),
@@ -20,6 +21,8 @@ GRID = "pclast_lite.experiments.cli"
 COMMANDS: dict[str, tuple[str, str]] = {
     "table1": (GRID, "the Table 1 baselines sweep: run, status or verify"),
     "ablations": (GRID, "the ablation sweep: run, status or verify"),
+    "forward-study": (GRID, "notebook 04's refits of δ: run, status or verify"),
+    "planner-grid": (GRID, "notebooks 04-05's planner rows: run, status or verify"),
     "decomposition": (GRID, "the planner with parts replaced by the truth: run, status or verify"),
     "distractors": (GRID, "the distractor study of notebook 07's noise: run, status or verify"),
     "reproduce": ("pclast_lite.reproduce", "run the notebooks top to bottom and stamp them"),

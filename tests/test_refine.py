@@ -197,26 +197,3 @@ def test_get_refined_trains_once_and_validates(tmp_cache, monkeypatch):
         torch.save(payload, path)
     with pytest.raises(ValueError, match="checksum"):
         refine.get_refined("hallway", 0, settings)
-
-
-def test_forward_study_variants_are_the_ladder_then_the_designs():
-    from pclast_lite.representation.refine import forward_study_variants
-
-    settings = pl.Settings()
-    variants = forward_study_variants(settings)
-    assert list(variants) == [
-        "5000 steps",
-        "20000 steps (default)",
-        "50000 steps",
-        "Gaussian likelihood",
-        "direct mean",
-        "two-step rollout loss",
-    ]
-    assert variants["20000 steps (default)"] == settings.refine
-    designs = {k: v for k, v in variants.items() if "steps" not in k}
-    assert {v.forward_steps for v in designs.values()} == {settings.forward_study.design_steps}
-    assert variants["Gaussian likelihood"].forward_loss == "nll"
-    assert not variants["direct mean"].forward_residual
-    assert variants["two-step rollout loss"].forward_horizon == 2
-    with pytest.raises(TypeError):
-        forward_study_variants(settings.refine)

@@ -20,6 +20,7 @@ import torch
 import pclast_lite as pl
 from pclast_lite.envs import MAX_ACTION
 from pclast_lite.evaluation import harness, metrics
+from pclast_lite.experiments.forward_study import ForwardStudyRun
 from pclast_lite.planning import low_level
 from pclast_lite.planning.hierarchy import Hierarchy, build_hierarchy
 from pclast_lite.representation import refine
@@ -128,7 +129,8 @@ def exercise_1(settings: pl.Settings) -> dict[str, object]:
     direct mean has not yet learned that nothing moves, which a residual δ starts from.
     """
     model, dataset, hierarchy = planning_setup(settings)
-    direct = refine.forward_study_variants(settings)["direct mean"]
+    study = settings.forward_study
+    direct = ForwardStudyRun("direct-mean", study.design_steps, MAZE, SEED).refine_config(settings)
     if settings.profile != pl.DEFAULT_PROFILE:
         direct = dataclasses.replace(direct, forward_steps=QUICK_REFIT)
     designs = {"default": settings.refine, "direct mean": direct}

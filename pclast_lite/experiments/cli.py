@@ -1,5 +1,5 @@
-"""The command line a grid shares (``python -m pclast_lite table1 | ablations | decomposition |
-distractors``):
+"""The command line a grid shares (``python -m pclast_lite table1 | ablations | forward-study |
+planner-grid | decomposition | distractors``):
 ``run``, ``status`` or ``verify``, the profile, the workers and the grid's own filters, with usage
 errors that exit 2.
 
@@ -44,6 +44,12 @@ def _maze_and_seed_filters(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", nargs="+", type=int)
 
 
+def _planner_grid_filters(parser: argparse.ArgumentParser) -> None:
+    planners = ("paper", "default", "state-waypoints", "no-finish", "phi-target-finish", "cem-mean")
+    parser.add_argument("--planners", nargs="+", choices=planners)
+    _maze_and_seed_filters(parser)
+
+
 def _ablation_filters(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--studies", nargs="+", choices=STUDIES)
     _maze_and_seed_filters(parser)
@@ -73,6 +79,19 @@ GRIDS: dict[str, Grid] = {
         "pclast_lite.experiments.ablations",
         "The ablation sweep: what makes a latent plannable (paper §4.7, and a quasimetric map).",
         _ablation_filters,
+    ),
+    "forward-study": Grid(
+        "pclast_lite.experiments.forward_study",
+        "Notebook 04's study of the refitted δ: the default design at each training length, then "
+        "three designs, each refit measured against the true dynamics.",
+        _maze_and_seed_filters,
+    ),
+    "planner-grid": Grid(
+        "pclast_lite.experiments.planner_grid",
+        "The planner rows of notebooks 04 and 05: each planner (the paper's settings, the default, "
+        "the default with walk states as waypoints or another last step) on every maze and "
+        "training seed.",
+        _planner_grid_filters,
     ),
     "decomposition": Grid(
         "pclast_lite.experiments.decomposition",

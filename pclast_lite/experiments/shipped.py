@@ -116,38 +116,6 @@ def _maze_landing(maze: str) -> Artifact:
     )
 
 
-def _forward_study() -> Artifact:
-    """Notebook 04's refitted δ variants on Hallway (lengths and designs)."""
-
-    def build() -> Any:
-        from dataclasses import replace
-
-        from pclast_lite.representation.refine import forward_study_variants, get_refined
-
-        settings = _full()
-        return [
-            get_refined("hallway", SEED, replace(settings, refine=config))
-            for config in forward_study_variants(settings).values()
-        ]
-
-    def metric(variants: Any) -> float:
-        import numpy as np
-
-        from pclast_lite.data.maze import get_dataset
-        from pclast_lite.representation.refine import forward_errors
-
-        dataset = get_dataset("hallway", _full().planning_data)
-        errors = [
-            forward_errors(model, nets.forward_model, dataset, np.random.default_rng(SEED))
-            for model, nets in variants
-        ]
-        return float(np.mean([e.open_loop[-1] for e in errors]))
-
-    return Artifact(
-        "hallway-forward-study", ("04",), build, metric, "variants' mean 10-step error, px"
-    )
-
-
 def _arm_model(encoder: str | None = None) -> Artifact:
     """The arm's model of notebook 08, or (``encoder`` given) one of its encoder comparison."""
 
@@ -182,6 +150,5 @@ def artifacts() -> dict[str, Artifact]:
     found = [_maze_model(m) for m in ("hallway", "rooms", "spiral")]
     found += [_maze_refits(m) for m in ("hallway", "rooms", "spiral")]
     found.append(_maze_landing("hallway"))  # the quick profile's maze: the tests train none
-    found.append(_forward_study())
     found += [_arm_model(), _arm_model("pooled"), _arm_model("cnn")]
     return {artifact.name: artifact for artifact in found}

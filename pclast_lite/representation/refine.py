@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -256,27 +256,6 @@ def get_refined(
     model = planning_model(maze, training_seed, settings, dataset)
     base = frozen_model_key(model, dataset, settings.planning_train_for(training_seed))
     return model, _cached_refits(maze, model, dataset, base, settings.refine)
-
-
-def forward_study_variants(settings: Settings) -> dict[str, RefineConfig]:
-    """Notebook 04's refits of δ by label: ``settings.refine`` at each of the study's lengths
-    (the default marked), then three designs at its ``design_steps``: the Gaussian likelihood,
-    a direct mean instead of a residual, and a two-step rollout loss."""
-    expect_type("settings", settings, Settings)
-    base, study = settings.refine, settings.forward_study
-    variants = {
-        f"{n} steps" + (" (default)" if n == base.forward_steps else ""): replace(
-            base, forward_steps=n
-        )
-        for n in study.lengths
-    }
-    designed = replace(base, forward_steps=study.design_steps)
-    variants |= {
-        "Gaussian likelihood": replace(designed, forward_loss="nll"),
-        "direct mean": replace(designed, forward_residual=False),
-        "two-step rollout loss": replace(designed, forward_horizon=2),
-    }
-    return variants
 
 
 # ---------------------------------------------------------------------------------------------
