@@ -68,8 +68,10 @@ def _refined(model):
     )
 
 
-def test_a_run_records_every_row_and_the_pairs_it_solved(tiny_model, monkeypatch, tmp_output):
-    # A tiny untrained model stands in for the planning model: the record is under test.
+@pytest.fixture
+def tiny_setup(tiny_model, monkeypatch):
+    """A tiny untrained model stands in for every planning model, on a short Hallway walk and a
+    3-pair harness; the walk and the settings."""
     monkeypatch.setattr(
         planner_grid,
         "planner_networks",
@@ -83,6 +85,12 @@ def test_a_run_records_every_row_and_the_pairs_it_solved(tiny_model, monkeypatch
         planner=PlannerConfig(horizon=1, iterations=1, samples=4, elites=2),
         abstraction=AbstractionConfig(clusters=(4,)),
     )
+    return walk, settings
+
+
+def test_a_run_records_every_row_and_the_pairs_it_solved(tiny_setup, tmp_output):
+    # the record is under test, not the model
+    _, settings = tiny_setup
     run = PlannerGridRun("default", "hallway", 0)
     run_sweep([run], settings)
     record = read_record(run, settings)
@@ -142,22 +150,10 @@ def test_the_command_line_counts_records_and_refuses_bad_flags(capsys):
         assert stop.value.code == 2, argv
 
 
-def test_a_pair_replays_afresh_with_the_rows_planner(tiny_model, monkeypatch):
+def test_a_pair_replays_afresh_with_the_rows_planner(tiny_setup, tiny_model):
     from pclast_lite.planning.hierarchy import build_hierarchy, mapped_walk
 
-    monkeypatch.setattr(
-        planner_grid,
-        "planner_networks",
-        lambda maze, seed, settings, data: (tiny_model, _refined(tiny_model)),
-    )
-    walk = pl.collect("hallway", 500, 0)
-    monkeypatch.setattr(PlannerGridRun, "walk", lambda self, settings: walk)
-    settings = dataclasses.replace(
-        QUICK,
-        eval=EvalConfig(pairs=3, training_seeds=(0,), mazes=("hallway",), budget_extra=1),
-        planner=PlannerConfig(horizon=1, iterations=1, samples=4, elites=2),
-        abstraction=AbstractionConfig(clusters=(4,)),
-    )
+    walk, settings = tiny_setup
     hierarchy = build_hierarchy(mapped_walk(tiny_model, walk), settings.abstraction)
     run = PlannerGridRun("paper", "hallway", 0)
     pairs = pl.evaluation_set("hallway", settings.eval)

@@ -30,7 +30,7 @@ from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.outputs import results_dir
 from pclast_lite.core.seeding import seed_everything
 from pclast_lite.data.maze import TransitionDataset, get_dataset
-from pclast_lite.experiments.runner import check_maze_and_seed, run_sweep
+from pclast_lite.experiments.runner import check_maze_and_seed, ok_records
 from pclast_lite.representation.refine import ForwardErrors, forward_errors, get_refined
 
 RESIDUAL = "residual"
@@ -186,12 +186,9 @@ def study_errors(
 ) -> tuple[dict[str, ForwardErrors], dict[str, float]]:
     """Every variant's errors and refitting minutes by its label (:meth:`ForwardStudyRun.label`),
     from the grid's records: a variant without a current record is refitted first
-    (:func:`~pclast_lite.experiments.runner.run_sweep`)."""
+    (:func:`~pclast_lite.experiments.runner.ok_records`)."""
     runs = forward_study_runs(settings, [maze], [seed])
-    records = run_sweep(runs, settings)
-    failed = [r["run_id"] for r in records if r["status"] != "ok"]
-    if failed:
-        raise RuntimeError(f"forward-study runs failed (their records say why): {failed}")
+    records = ok_records(runs, settings)
     labels = [run.label(settings) for run in runs]
     errors = {
         label: errors_from_metrics(r["metrics"]) for label, r in zip(labels, records, strict=True)

@@ -29,7 +29,7 @@ from pclast_lite.data.maze import TransitionDataset, get_dataset
 from pclast_lite.envs.maze import get_maze
 from pclast_lite.evaluation.harness import Episode, evaluation_set, run_episode
 from pclast_lite.experiments.planner_rows import planner_networks, score_rows
-from pclast_lite.experiments.runner import check_maze_and_seed, run_sweep
+from pclast_lite.experiments.runner import check_maze_and_seed, ok_records
 from pclast_lite.planning.hierarchy import Hierarchy
 from pclast_lite.planning.planner import Planner
 
@@ -179,12 +179,9 @@ def grid_summaries(
 ) -> dict[tuple[str, int], RowSummaries]:
     """Every row summary of ``planner`` keyed by (maze, seed) over ``settings.eval``, from the
     grid's records: a run without a current record is run first, in ``n_jobs`` workers
-    (:func:`~pclast_lite.experiments.runner.run_sweep`)."""
+    (:func:`~pclast_lite.experiments.runner.ok_records`)."""
     runs = planner_grid_runs(settings, [planner])
-    records = run_sweep(runs, settings, n_jobs=n_jobs)
-    failed = [r["run_id"] for r in records if r["status"] != "ok"]
-    if failed:
-        raise RuntimeError(f"planner-grid runs failed (their records say why): {failed}")
+    records = ok_records(runs, settings, n_jobs)
     pairs = zip(runs, records, strict=True)
     return {(run.maze, run.seed): record["metrics"]["rows"] for run, record in pairs}
 

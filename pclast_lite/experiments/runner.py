@@ -333,6 +333,16 @@ def run_sweep(
     return [load_record(folder / f"{run.run_id}.json", type(run)) for run in runs]
 
 
+def ok_records(runs: list[RunSpec], settings: Settings, n_jobs: int = 1) -> list[dict[str, Any]]:
+    """:func:`run_sweep`'s records of ``runs``, in their order, after checking that every one is
+    ``ok``: a failed run is a ``RuntimeError`` naming it (its record says why)."""
+    records = run_sweep(runs, settings, n_jobs=n_jobs)
+    failed = [r["run_id"] for r in records if r["status"] != "ok"]
+    if failed:
+        raise RuntimeError(f"runs failed (their records say why): {failed}")
+    return records
+
+
 def status(runs: list[RunSpec], folder: Path) -> dict[str, dict[str, int]]:
     """Per row of the grid: how many of ``runs`` have an ``ok`` record, a ``failed`` one, or none.
 
