@@ -131,6 +131,8 @@ def test_summaries_come_from_the_records_by_maze_and_seed(tmp_output, monkeypatc
     monkeypatch.setattr(PlannerGridRun, "execute", lambda self, s, d: ran.append(self))
     assert planner_grid.grid_summaries("paper", settings) == summaries  # nothing runs again
     assert ran == []
+    one_seed = planner_grid.grid_summaries("paper", settings, seeds=[1])
+    assert one_seed == {key: summaries[key] for key in (("hallway", 1), ("spiral", 1))}
 
 
 def test_a_failed_run_stops_the_summaries_with_its_record_named(tmp_output, monkeypatch):

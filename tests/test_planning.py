@@ -138,35 +138,6 @@ def test_evaluate_rows_rejects_unknown_rows():
         planner_rows.evaluate_rows(HALLWAY, 0, ["7-level"], Settings.for_profile("quick"))
 
 
-def test_evaluate_grid_covers_every_maze_and_seed(tiny_model, monkeypatch, tmp_cache):
-    # A tiny untrained model stands in for the full-profile one; the grid's bookkeeping is
-    # what is under test.
-    monkeypatch.setattr(
-        planner_rows,
-        "planner_networks",
-        lambda maze, seed, settings, data: (tiny_model, _refined(tiny_model)),
-    )
-    monkeypatch.setattr(planner_rows, "get_dataset", lambda maze, config: pl.collect(maze, 500, 0))
-    settings = dataclasses.replace(
-        Settings.for_profile("quick"),
-        eval=EvalConfig(pairs=2, training_seeds=(0, 1), mazes=("hallway", "rooms"), budget_extra=1),
-        planner=PlannerConfig(horizon=1, iterations=1, samples=4, elites=2),
-        abstraction=AbstractionConfig(clusters=(4,)),
-    )
-    rows = ["low-level + PCLaSt", "2-level + PCLaSt"]
-    grid = planner_rows.evaluate_grid(rows, settings)
-    assert set(grid) == {("hallway", 0), ("hallway", 1), ("rooms", 0), ("rooms", 1)}
-    for results in grid.values():
-        assert list(results) == rows
-        assert all(len(episodes) == 2 for episodes, _ in results.values())
-        for _, summary in results.values():
-            failures = sum(
-                summary[f"{k.replace(' ', '_')}_rate"] for k in planner_rows.OUTCOME_KEYS
-            )
-            assert failures + summary["success_rate"] == pytest.approx(100.0)
-            assert summary["success_rate"] <= summary["success_rate_100"]
-
-
 # --- the inverse-model finish, on a model whose parts are known exactly -------------------------
 
 

@@ -192,7 +192,7 @@ def test_table1_figure_marks_a_zero_cell_and_has_one_legend():
 
 def test_grid_means_average_each_key_over_the_seeds():
     grid = {
-        ("hallway", seed): {"2-level + PCLaSt": ([], {"success_rate": rate, "spl": rate / 100})}
+        ("hallway", seed): {"2-level + PCLaSt": {"success_rate": rate, "spl": rate / 100}}
         for seed, rate in ((0, 80.0), (1, 90.0))
     }
     means = tables.grid_means(grid, ["2-level + PCLaSt"], ["hallway"], [0, 1], ["success_rate"])

@@ -175,12 +175,12 @@ def planner_grid_runs(
 
 
 def grid_summaries(
-    planner: str, settings: Settings, n_jobs: int = 1
+    planner: str, settings: Settings, n_jobs: int = 1, seeds: list[int] | None = None
 ) -> dict[tuple[str, int], RowSummaries]:
-    """Every row summary of ``planner`` keyed by (maze, seed) over ``settings.eval``, from the
-    grid's records: a run without a current record is run first, in ``n_jobs`` workers
-    (:func:`~pclast_lite.experiments.runner.ok_records`)."""
-    runs = planner_grid_runs(settings, [planner])
+    """Every row summary of ``planner`` keyed by (maze, seed) over ``settings.eval`` (or only
+    ``seeds``), from the grid's records: a run without a current record is run first, in
+    ``n_jobs`` workers (:func:`~pclast_lite.experiments.runner.ok_records`)."""
+    runs = planner_grid_runs(settings, [planner], seeds=seeds)
     records = ok_records(runs, settings, n_jobs)
     pairs = zip(runs, records, strict=True)
     return {(run.maze, run.seed): record["metrics"]["rows"] for run, record in pairs}

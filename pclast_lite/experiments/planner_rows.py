@@ -2,10 +2,11 @@
 
 A row is a low-level cost and a number of levels n (paper §4.4: n = 1 is the low-level planner
 alone). :func:`evaluate_rows` builds one trained model's abstraction and scores every row on the
-harness's pairs; :func:`evaluate_grid` does that for every maze and seed of the settings, in
-worker processes. Each row runs once with a step budget of at least ``EvalConfig.long_budget``
-(100 steps in the full profile), and its success is read off the same episodes at three budgets:
-the harness's ⌈2 · optimal⌉ + 10 (the headline numbers), 30 steps and the long budget. Every
+harness's pairs; :mod:`pclast_lite.experiments.planner_grid` does that for every maze and seed
+of the settings, as a grid of records. Each row runs once with a step budget of at least
+``EvalConfig.long_budget`` (100 steps in the full profile), and its success is read off the same
+episodes at three budgets: the harness's ⌈2 · optimal⌉ + 10 (the headline numbers), 30 steps and
+the long budget. Every
 failed episode is sorted by :func:`~pclast_lite.evaluation.harness.outcome`, plus ``no path``
 when the abstract graph (the nucleus filter) leaves no path from the start's cluster to the
 goal's.
@@ -21,7 +22,6 @@ import numpy as np
 from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.planning import FIXED_BUDGET, LONG_BUDGET, PLANNER_ROWS
 from pclast_lite.core.config.settings import Settings
-from pclast_lite.core.device import run_parallel
 from pclast_lite.data.maze import TransitionDataset, get_dataset
 from pclast_lite.envs.maze import Maze, get_maze
 from pclast_lite.evaluation.harness import (
@@ -194,17 +194,3 @@ def score_rows(
         summary["seconds"] = timing["seconds"]
         results[row] = (standard, summary)
     return results
-
-
-def evaluate_grid(
-    rows: list[str], settings: Settings, n_jobs: int = 1
-) -> dict[tuple[str, int], RowResults]:
-    """:func:`evaluate_rows` for every maze and training seed of ``settings.eval``.
-
-    Keys are ``(maze name, seed)``. ``n_jobs > 1`` runs the tasks in that many joblib worker
-    processes, each single-threaded; the results do not depend on ``n_jobs``.
-    """
-    tasks = [(name, seed) for name in settings.eval.mazes for seed in settings.eval.training_seeds]
-    args = [(get_maze(name), seed, rows, settings) for name, seed in tasks]
-    outputs = run_parallel(evaluate_rows, args, n_jobs)
-    return dict(zip(tasks, outputs, strict=True))

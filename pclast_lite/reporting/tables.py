@@ -63,19 +63,20 @@ def sweep_cells(records: Iterable[dict[str, Any]]) -> Table:
 
 
 def grid_means(
-    grid: Mapping[tuple[str, int], Mapping[str, tuple[Any, Mapping[str, float]]]],
+    grid: Mapping[tuple[str, int], Mapping[str, Mapping[str, Any]]],
     rows: Iterable[str],
     mazes: Iterable[str],
     seeds: Iterable[int],
     keys: Iterable[str],
 ) -> dict[tuple[str, str], dict[str, tuple[float, float]]]:
     """Mean ± s.e. over ``seeds`` of every summary key of ``keys``, per (row, maze), of a
-    planner grid (:func:`pclast_lite.experiments.planner_rows.evaluate_grid`'s result)."""
+    planner grid's row summaries by (maze, seed)
+    (:func:`pclast_lite.experiments.planner_grid.grid_summaries`)."""
     seeds, keys = list(seeds), list(keys)
     out = {}
     for row in rows:
         for maze in mazes:
-            runs = [grid[maze, seed][row][1] for seed in seeds]
+            runs = [grid[maze, seed][row] for seed in seeds]
             out[row, maze] = {key: mean_and_standard_error([r[key] for r in runs]) for key in keys}
     return out
 
