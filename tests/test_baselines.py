@@ -32,7 +32,7 @@ from pclast_lite.baselines.features import (
 from pclast_lite.baselines.goal_env import LatentGoalEnv, PairIndexEnv
 from pclast_lite.baselines.ppo import train_ppo
 from pclast_lite.baselines.rig import train_rig
-from pclast_lite.baselines.vae import PixelVAE, train_vae
+from pclast_lite.baselines.vae import PixelVAE, get_vae_table, train_vae
 from pclast_lite.core.config.baselines import CQLConfig, PPOConfig, RIGConfig
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.envs.maze import HALLWAY, MAX_ACTION
@@ -476,6 +476,28 @@ def test_train_vae_is_repeatable(hallway_walk):
     np.testing.assert_array_equal(first, second)
     assert first_losses == second_losses
     assert not np.array_equal(first, train_vae(hallway_walk, config, seed=2)[0])
+
+
+def test_vae_table_is_fitted_once_then_loaded(hallway_walk, tmp_cache, monkeypatch):
+    config = RIGConfig(env_steps=1, vae_steps=5, vae_batch=16, vae_latent=2, vae_hidden=8)
+    table, losses = get_vae_table(hallway_walk, config, seed=1)
+    np.testing.assert_array_equal(table, train_vae(hallway_walk, config, seed=1)[0])
+    (cached,) = (tmp_cache / "baselines").glob("*.pt")
+    fits = []
+    monkeypatch.setattr("pclast_lite.baselines.vae.train_vae", lambda *a: fits.append(a))
+    again, again_losses = get_vae_table(hallway_walk, config, seed=1)
+    assert fits == [] and again_losses == losses
+    np.testing.assert_array_equal(again, table)
+    # RIG's agent fields are not part of the key; the VAE's are.
+    get_vae_table(hallway_walk, replace(config, env_steps=7), seed=1)
+    assert fits == []
+    with pytest.raises(TypeError, match="RIGConfig"):
+        get_vae_table(hallway_walk, QUICK.cql, seed=1)
+    with pytest.raises(ValueError, match="non-negative int"):
+        get_vae_table(hallway_walk, config, seed=-1)
+    cached.write_bytes(cached.read_bytes()[:-40])
+    with pytest.raises(ValueError, match=str(cached.name)):
+        get_vae_table(hallway_walk, config, seed=1)
 
 
 def test_sb3_training_writes_no_log_folders(tmp_path, monkeypatch):

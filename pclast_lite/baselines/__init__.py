@@ -14,12 +14,13 @@ from pclast_lite.baselines.cql import train_cql
 from pclast_lite.baselines.features import representation_table
 from pclast_lite.baselines.ppo import train_ppo
 from pclast_lite.baselines.rig import train_rig
-from pclast_lite.baselines.vae import train_vae
+from pclast_lite.baselines.vae import get_vae_table, train_vae
 
 __all__ = [
     "LearningCurve",
     "PolicyAgent",
     "curve_pairs",
+    "get_vae_table",
     "representation_table",
     "train_cql",
     "train_ppo",

@@ -22,9 +22,14 @@ other representations get), on one-hot images:
 
 The representation is the posterior mean, tabulated for all pixels. The paper's RIG keeps
 fine-tuning the VAE on its own rollouts; ours stays frozen after this fit (README, "Deviations").
+:func:`get_vae_table` caches that table (10,000 × 16 numbers, where the VAE itself holds 7M
+weights), so notebook 06's landscapes load it, shipped for Hallway's seed 0, instead of training.
 """
 
 from __future__ import annotations
+
+import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -32,6 +37,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from pclast_lite.baselines.features import PIXELS, normalise_table
+from pclast_lite.core.cache import checkpoint_path, load_or_build, read_checkpoint, write_checkpoint
 from pclast_lite.core.config.baselines import RIGConfig
 from pclast_lite.core.device import DEVICE, gradient_step, with_threads
 from pclast_lite.core.progress import progress
@@ -39,6 +45,13 @@ from pclast_lite.core.seeding import seed_everything
 from pclast_lite.data.maze import TransitionDataset
 from pclast_lite.envs.observation import GRID_SIZE, position_to_index
 from pclast_lite.representation.encoders import POOL_FACTORS, CompactEncoder
+
+SCHEMA_VERSION = 1
+"""Version of a cached VAE table's record."""
+
+VAE_FIELDS = ("vae_latent", "vae_hidden", "vae_lr", "vae_steps", "vae_batch", "vae_beta")
+"""The fields of :class:`RIGConfig` the VAE's fit reads (its cache key); RIG's agent reads the
+others."""
 
 
 def sample_and_kl(mean: torch.Tensor, log_var: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -103,3 +116,41 @@ def train_vae(
     with torch.no_grad():
         mean, _ = vae.posterior(torch.arange(PIXELS, device=DEVICE))
     return normalise_table(mean.cpu().numpy(), dataset.maze), parts
+
+
+def get_vae_table(
+    dataset: TransitionDataset, config: RIGConfig, seed: int
+) -> tuple[np.ndarray, dict[str, float]]:
+    """:func:`train_vae`'s table and last losses, fitted once and cached under the walk, the
+    VAE's fields of ``config`` and ``seed`` (a shipped table is loaded where one matches)."""
+    if not isinstance(config, RIGConfig):
+        raise TypeError(f"config must be a RIGConfig; got {type(config).__name__}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be a non-negative int; got {seed!r}")
+    expect = {
+        "maze": dataset.maze.to_dict(),
+        "dataset_sha256": dataset.sha256,
+        "vae": {name: getattr(config, name) for name in VAE_FIELDS},
+        "seed": seed,
+    }
+    path = checkpoint_path("baselines", f"{dataset.maze.name}-vae-table", expect)
+
+    def load(found: Path) -> tuple[np.ndarray, dict[str, float]]:
+        record, state = read_checkpoint(found, SCHEMA_VERSION, ("losses", "seconds"), expect)
+        table = state["table"].float().cpu().numpy() if "table" in state else None
+        if table is None or table.shape != (PIXELS, config.vae_latent):
+            raise ValueError(
+                f"{found}: expected a 'table' of shape ({PIXELS}, {config.vae_latent}); "
+                f"got {None if table is None else table.shape}"
+            )
+        return table, record["losses"]
+
+    def build() -> tuple[np.ndarray, dict[str, float]]:
+        start = time.perf_counter()
+        table, losses = train_vae(dataset, config, seed)
+        record = {"schema_version": SCHEMA_VERSION, "losses": losses}
+        record["seconds"] = time.perf_counter() - start
+        write_checkpoint(path, {**record, **expect}, {"table": torch.from_numpy(table)})
+        return table, losses
+
+    return load_or_build(path, load, build)

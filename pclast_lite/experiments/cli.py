@@ -1,5 +1,5 @@
 """The command line a grid shares (``python -m pclast_lite table1 | ablations | forward-study |
-planner-grid | decomposition | distractors``):
+planner-grid | decomposition | distractors | offline-grid``):
 ``run``, ``status`` or ``verify``, the profile, the workers and the grid's own filters, with usage
 errors that exit 2.
 
@@ -68,6 +68,13 @@ def _distractor_filters(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", nargs="+", type=int, help="default: ExoConfig.seed")
 
 
+def _offline_filters(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--qualities", nargs="+", choices=("medium", "medium-expert", "expert"))
+    representations = ("acro", "pclast", "inverse", "driml", "homer", "curl")
+    parser.add_argument("--representations", nargs="+", choices=representations)
+    parser.add_argument("--seeds", nargs="+", type=int, help="default: ExoConfig.seed")
+
+
 GRIDS: dict[str, Grid] = {
     "table1": Grid(
         "pclast_lite.experiments.table1",
@@ -104,6 +111,12 @@ GRIDS: dict[str, Grid] = {
         "Why the distractors stay: ACRO and PCLaSt on notebook 07's noisy walk, as today and with "
         "each remedy, probed, with φ's first-layer norms per pixel group.",
         _distractor_filters,
+    ),
+    "offline-grid": Grid(
+        "pclast_lite.experiments.offline_grid",
+        "Notebook 07's offline RL (the paper's Fig. 7): CQL on each dataset quality of the noisy "
+        "maze with each frozen representation.",
+        _offline_filters,
     ),
 }
 """The grids by command name."""

@@ -116,6 +116,41 @@ def _maze_landing(maze: str) -> Artifact:
     )
 
 
+def _vae_table(maze: str) -> Artifact:
+    """Notebook 06's VAE code table (the RIG row's representation) on the planning walk."""
+
+    def build() -> Any:
+        from pclast_lite.baselines.vae import get_vae_table
+        from pclast_lite.data.maze import get_dataset
+
+        return get_vae_table(get_dataset(maze, _full().planning_data), _full().rig, SEED)
+
+    def metric(built: Any) -> float:
+        import numpy as np
+
+        from pclast_lite.baselines.features import pixel_positions
+        from pclast_lite.envs.geometry import GeodesicOracle
+        from pclast_lite.envs.maze import get_maze
+        from pclast_lite.envs.observation import position_to_index
+        from pclast_lite.evaluation.metrics import distance_fidelity
+
+        table, _ = built
+        points = pixel_positions()
+        free = points[get_maze(maze).is_free(points)]
+        goal = np.repeat(np.array([[0.9, 0.1]]), len(free), axis=0)  # notebook 06's goal
+        return distance_fidelity(
+            GeodesicOracle(get_maze(maze)),
+            free,
+            goal,
+            table[position_to_index(free)],
+            table[position_to_index(goal)],
+        )
+
+    return Artifact(
+        f"{maze}-vae-table", ("06",), build, metric, "Spearman ρ of its landscape with the geodesic"
+    )
+
+
 def _arm_model(encoder: str | None = None) -> Artifact:
     """The arm's model of notebook 08, or (``encoder`` given) one of its encoder comparison."""
 
@@ -150,5 +185,6 @@ def artifacts() -> dict[str, Artifact]:
     found = [_maze_model(m) for m in ("hallway", "rooms", "spiral")]
     found += [_maze_refits(m) for m in ("hallway", "rooms", "spiral")]
     found.append(_maze_landing("hallway"))  # the quick profile's maze: the tests train none
+    found.append(_vae_table("hallway"))
     found += [_arm_model(), _arm_model("pooled"), _arm_model("cnn")]
     return {artifact.name: artifact for artifact in found}

@@ -63,6 +63,8 @@ def distractor_view(
         image_ax.scatter(cols[1:], rows[1:], s=30, c="tab:orange", label="distractors")
         image_ax.scatter(cols[:1], rows[:1], s=30, c="tab:blue", label="agent")
         image_ax.set(xticks=[], yticks=[], title=f"the observation, distractors {distractors}")
+        # Below the image: inside, the legend would hide a tile.
+        image_ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=2)
         draw_walls(maze_ax, dataset.maze)
         maze_ax.plot(*truth[state], "o", color="tab:blue", markersize=9, label="the agent")
         for name, reading in readings.items():
