@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 import torch
 
@@ -178,3 +179,15 @@ def test_the_quick_profile_loads_the_shipped_model_of_every_preset(monkeypatch):
         for name in pl.PRESETS:
             pl.get_model(name, quick.model, quick.train, quick.data)
     assert [(path.parent.name, how) for path, how in found] == [("models", "shipped")] * 3
+
+
+def test_notebook_06_loads_the_shipped_vae_table(monkeypatch):
+    from pclast_lite.baselines.vae import get_vae_table
+
+    monkeypatch.delenv(cache.PRETRAINED_SWITCH, raising=False)
+    full = pl.Settings.for_profile("full")
+    with trace_checkpoints() as found:
+        table, losses = get_vae_table(pl.get_dataset("hallway", full.planning_data), full.rig, 0)
+    assert [(path.parent.name, how) for path, how in found] == [("baselines", "shipped")]
+    assert table.shape == (100 * 100, full.rig.vae_latent) and table.dtype == np.float32
+    assert set(losses) == {"reconstruction", "kl"}
