@@ -39,6 +39,7 @@ EXPLORERS = {
     "00_mazes_and_data.ipynb": "slider",
     "03_clustering_figures.ipynb": "slider",
     "04_forward_model_and_low_level_planner.ipynb": "slider",
+    "05_hierarchical_planning.ipynb": "dropdown",
     "07_exogenous_noise.ipynb": "dropdown",
     "09_ablations.ipynb": "dropdown",
 }
