@@ -144,3 +144,20 @@ def test_the_committed_records_are_current_runner_records():
         assert record["status"] == "ok" and record["run"] == dataclasses.asdict(run)
         expected = run.record_config(full, record["config"]["dataset_sha256"])
         assert record["config"] == json.loads(json.dumps(expected))
+
+
+def test_the_command_line_offers_exactly_the_grids_names():
+    # The parser keeps its own copies (it imports nothing heavy); they must not drift.
+    import argparse
+
+    from pclast_lite.experiments import cli, planner_grid
+
+    def choices(filters, option):
+        parser = argparse.ArgumentParser()
+        filters(parser)
+        (action,) = [a for a in parser._actions if option in a.option_strings]
+        return tuple(action.choices)
+
+    assert choices(cli._offline_filters, "--qualities") == OFFLINE_QUALITIES
+    assert choices(cli._offline_filters, "--representations") == REPRESENTATIONS
+    assert choices(cli._planner_grid_filters, "--planners") == tuple(planner_grid.PLANNERS)

@@ -137,13 +137,13 @@ def get_vae_table(
 
     def load(found: Path) -> tuple[np.ndarray, dict[str, float]]:
         record, state = read_checkpoint(found, SCHEMA_VERSION, ("losses", "seconds"), expect)
-        table = state["table"].float().cpu().numpy() if "table" in state else None
-        if table is None or table.shape != (PIXELS, config.vae_latent):
+        table = state.get("table")
+        if table is None or tuple(table.shape) != (PIXELS, config.vae_latent):
+            got = None if table is None else tuple(table.shape)
             raise ValueError(
-                f"{found}: expected a 'table' of shape ({PIXELS}, {config.vae_latent}); "
-                f"got {None if table is None else table.shape}"
+                f"{found}: expected a 'table' of shape ({PIXELS}, {config.vae_latent}); got {got}"
             )
-        return table, record["losses"]
+        return table.float().cpu().numpy(), record["losses"]
 
     def build() -> tuple[np.ndarray, dict[str, float]]:
         start = time.perf_counter()

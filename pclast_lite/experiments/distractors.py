@@ -38,6 +38,7 @@ from pclast_lite.experiments.first_layer import (
     norm_ratios,
     walk_groups,
 )
+from pclast_lite.experiments.runner import check_seed
 from pclast_lite.representation.networks import PclastModel
 from pclast_lite.representation.registry import inverse_model_configs, model_representation
 from pclast_lite.representation.training import get_trained, initial_model
@@ -67,8 +68,7 @@ class DistractorRun:
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ValueError(f"variant must be one of {list(VARIANTS)}; got {self.variant!r}")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative int; got {self.seed!r}")
+        check_seed(self.seed)
 
     @property
     def run_id(self) -> str:

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
+from pclast_lite.core.config.baselines import CQLConfig
+from pclast_lite.core.config.planning import EvalConfig
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.config.studies import ExoConfig
 from pclast_lite.core.outputs import results_dir
@@ -29,7 +31,7 @@ from pclast_lite.data.exo import QUALITIES, ExoDataset, get_exo_dataset
 from pclast_lite.evaluation.harness import evaluation_set
 from pclast_lite.experiments.distractors import walk_of
 from pclast_lite.experiments.exo_study import ExoEnvFactory, offline_rl
-from pclast_lite.experiments.runner import ok_records
+from pclast_lite.experiments.runner import check_seed, ok_records
 from pclast_lite.representation.registry import REPRESENTATIONS, get_representation
 
 OFFLINE_QUALITIES = QUALITIES[1:]
@@ -61,8 +63,7 @@ class OfflineRun:
             raise ValueError(
                 f"representation must be one of {REPRESENTATIONS}; got {self.representation!r}"
             )
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise ValueError(f"seed must be a non-negative int; got {self.seed!r}")
+        check_seed(self.seed)
 
     @property
     def run_id(self) -> str:
@@ -120,12 +121,12 @@ class OfflineRun:
         return {"metrics": summary}
 
 
-def cql_config(settings: Settings, exo: ExoConfig) -> Any:
+def cql_config(settings: Settings, exo: ExoConfig) -> CQLConfig:
     """Notebook 07's CQL: the profile's :class:`CQLConfig` with ``exo.cql_steps`` updates."""
     return dataclasses.replace(settings.cql, gradient_steps=exo.cql_steps)
 
 
-def eval_config(settings: Settings, exo: ExoConfig) -> Any:
+def eval_config(settings: Settings, exo: ExoConfig) -> EvalConfig:
     """Notebook 07's evaluation: the profile's :class:`EvalConfig` with ``exo.pairs`` pairs."""
     return dataclasses.replace(settings.eval, pairs=exo.pairs)
 

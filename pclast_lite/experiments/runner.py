@@ -138,6 +138,11 @@ def check_maze_and_seed(maze: str, seed: int, accepted: tuple[str, ...] = tuple(
     if maze not in accepted:
         # Exact names only: "Hallway" would otherwise make a second record of the same run.
         raise ValueError(f"maze must be one of {sorted(accepted)}; got {maze!r}")
+    check_seed(seed)
+
+
+def check_seed(seed: int) -> None:
+    """Raise a ValueError unless ``seed`` is a non-negative int (every grid run's seed)."""
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise ValueError(f"seed must be a non-negative int; got {seed!r}")
 

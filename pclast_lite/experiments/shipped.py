@@ -135,11 +135,11 @@ def _vae_table(maze: str) -> Artifact:
         from pclast_lite.evaluation.metrics import distance_fidelity
 
         table, _ = built
-        points = pixel_positions()
-        free = points[get_maze(maze).is_free(points)]
+        points, layout = pixel_positions(), get_maze(maze)
+        free = points[layout.is_free(points)]
         goal = np.repeat(np.array([[0.9, 0.1]]), len(free), axis=0)  # notebook 06's goal
         return distance_fidelity(
-            GeodesicOracle(get_maze(maze)),
+            GeodesicOracle(layout),
             free,
             goal,
             table[position_to_index(free)],
