@@ -4,7 +4,8 @@ Each command is one module's ``main``, imported only when it is chosen, so that 
 answers at once: ``table1`` (the Table 1 baselines sweep), ``ablations`` (the ablation sweep),
 ``forward-study`` (notebook 04's refits of δ), ``planner-grid`` (notebooks 04-05's planner rows),
 ``decomposition`` (the planner with parts replaced by the truth), ``distractors`` (why the
-exogenous noise stays in φ), ``offline-grid`` (notebook 07's offline RL),
+exogenous noise stays in φ), ``representation-grid`` (notebook 07's representations measured),
+``offline-grid`` (notebook 07's offline RL),
 ``reproduce`` (run every notebook in the full profile), ``bench`` (the micro-benchmarks),
 ``pretrained`` (the shipped models: list, pack, verify), ``docs`` (render the README and
 docs) and ``testtime`` (time the test command on a clean clone).
@@ -25,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "planner-grid": (GRID, "notebooks 04-05's planner rows: run, status or verify"),
     "decomposition": (GRID, "the planner with parts replaced by the truth: run, status or verify"),
     "distractors": (GRID, "the distractor study of notebook 07's noise: run, status or verify"),
+    "representation-grid": (GRID, "notebook 07's representations measured: run, status or verify"),
     "offline-grid": (GRID, "notebook 07's offline RL by quality: run, status or verify"),
     "reproduce": ("pclast_lite.reproduce", "run the notebooks top to bottom and stamp them"),
     "bench": ("pclast_lite.bench", "the environment, CQL, thread, exo and arm benchmarks"),

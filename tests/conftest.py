@@ -45,3 +45,28 @@ def tiny_model():
     torch.manual_seed(0)
     config = ModelConfig(latent_dim=8, inverse_hidden=8, map_hidden=8, map_dim=3, forward_hidden=8)
     return PclastModel(config).eval()
+
+
+@pytest.fixture
+def tiny_exo_settings(tmp_cache, tmp_output):
+    """The quick profile with a notebook 07 of seconds: a 400-step walk with one distractor,
+    three training and CQL steps, three evaluation pairs, four clusters."""
+    import dataclasses
+
+    from pclast_lite.core.config.settings import Settings
+    from pclast_lite.core.config.studies import ExoConfig
+
+    exo = ExoConfig(
+        walk_transitions=400,
+        quality_transitions=200,
+        representation_steps=3,
+        cql_steps=3,
+        probe_steps=5,
+        pairs=3,
+        batch_size=32,
+        episode_steps=20,
+        distractors=1,
+        clusters=4,
+        cluster_states=300,
+    )
+    return dataclasses.replace(Settings.for_profile("quick"), exo=exo)

@@ -139,3 +139,33 @@ def test_goal_image_of_the_pairs_matches_rendering():
     env = arm_env(ARM, 10)
     _, info = env.reset(options={"start": pairs.poses[0][0], "goal": pairs.poses[1][0]})
     assert np.array_equal(info["goal_image"], render_arm(ARM, pairs.poses[1][0])[0])
+
+
+def test_encoder_step_seconds_times_the_encoders_in_turns_and_keeps_each_ones_best(
+    walk, monkeypatch, one_torch_thread
+):
+    import dataclasses
+
+    settings = dataclasses.replace(Settings.for_profile("quick"), model=ModelConfig(**TINY))
+    config = ArmConfig(batch_size=16)
+    measured = arm_study.encoder_step_seconds(("pooled", "cnn"), config, walk, settings, steps=2)
+    assert set(measured) == {"pooled", "cnn"} and all(0 < s < 60 for s in measured.values())
+    calls = []
+    times = iter([3.0, 5.0, 1.0, 6.0, 2.0, 4.0])
+
+    def fake(dataset, model_config, train_config, steps):
+        calls.append(model_config.encoder)
+        return next(times)
+
+    monkeypatch.setattr(arm_study, "seconds_per_step", fake)
+    best = arm_study.encoder_step_seconds(("pooled", "cnn"), config, walk, settings)
+    assert calls == ["pooled", "cnn"] * 3 and best == {"pooled": 1.0, "cnn": 4.0}
+    with pytest.raises(ValueError, match="at least one encoder"):
+        arm_study.encoder_step_seconds((), config, walk, settings)
+
+
+def test_seconds_per_step_refuses_a_bad_step_count(walk):
+    from pclast_lite.representation.training import seconds_per_step
+
+    with pytest.raises(ValueError, match="steps must be a positive int"):
+        seconds_per_step(walk, ModelConfig(encoder="pooled", **TINY), TrainConfig(), 0)

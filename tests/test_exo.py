@@ -164,6 +164,16 @@ def test_dataset_qualities_rank_by_how_often_they_reach_goals():
     assert reached["expert"] > reached["medium-expert"] > reached["medium"]
 
 
+@pytest.mark.parametrize("quality", QUALITIES)
+def test_a_shorter_collection_is_the_start_of_a_longer_one(quality):
+    # Notebook 07 draws the first steps of each 100,000-step dataset by collecting them alone.
+    config = replace(CONFIG, episode_steps=30)
+    short = collect_exo("hallway", quality, 120, config, seed=3)
+    long = collect_exo("hallway", quality, 400, config, seed=3)
+    assert np.array_equal(short.states, long.states[:121])
+    assert np.array_equal(short.actions, long.actions[:120])
+
+
 def test_round_trip_checksum_and_noise_free_view(tmp_path):
     data = collect_exo("rooms", "medium", 200, CONFIG, seed=2)
     path = save_exo(data, tmp_path / "d.npz")
@@ -375,7 +385,7 @@ def test_probe_errors_on_a_representation_that_is_the_truth():
 
 
 def test_cluster_fragmentation_clusters_config_cluster_states_of_the_walk():
-    from pclast_lite.experiments.exo_study import cluster_fragmentation
+    from pclast_lite.experiments.exo_study import cluster_fragmentation, clustered_states
     from pclast_lite.representation.registry import Representation
 
     data = collect_exo("hallway", "random", 2000, CONFIG, seed=0)
@@ -391,6 +401,8 @@ def test_cluster_fragmentation_clusters_config_cluster_states_of_the_walk():
     )
     assert positions.shape == (500, 2) and labels.shape == (500,)
     assert set(labels.tolist()) == {0, 1, 2, 3} and 0.0 <= share <= 1.0
+    # The states it clustered are clustered_states', in order: a figure can find them again.
+    assert np.array_equal(positions, data.states[clustered_states(data, config, 0)])
     # More states than the walk has: all of them.
     everything = replace(config, cluster_states=10**6)
     position = Position("position", CompactEncoder(8, 8))
@@ -398,3 +410,32 @@ def test_cluster_fragmentation_clusters_config_cluster_states_of_the_walk():
     assert len(positions) == len(data.states)
     with pytest.raises(TypeError, match="config"):
         cluster_fragmentation(position, data, 4, 0)
+
+
+def test_agent_readings_switch_the_distractors_off():
+    from pclast_lite.core.config.representation import ProbeConfig
+    from pclast_lite.experiments.exo_study import agent_readings, fit_position_probes
+    from pclast_lite.representation.registry import Representation
+
+    data = collect_exo("hallway", "random", 600, CONFIG, seed=0)
+
+    class AgentOnly(Representation):
+        # Features read the first lit pixel (the agent's) only: blind to the distractors.
+        def features(self, index, batch=0):
+            return np.stack(np.divmod(index[:, 0], 100), axis=1).astype(np.float32) / 25
+
+    class Everything(Representation):
+        # Features are every lit pixel: switching the distractors off changes them.
+        def features(self, index, batch=0):
+            lit = np.zeros((len(index), 4), np.float32)
+            lit[:, : index.shape[1]] = index / 10_000
+            return lit
+
+    probes = ProbeConfig(steps=30)
+    blind = AgentOnly("agent", CompactEncoder(8, 8))
+    readings = agent_readings(blind, fit_position_probes(blind, data, probes), data)
+    assert readings["on"].shape == readings["off"].shape == (120, 2)
+    assert np.array_equal(readings["on"], readings["off"])
+    seeing = Everything("all", CompactEncoder(8, 8))
+    readings = agent_readings(seeing, fit_position_probes(seeing, data, probes), data)
+    assert not np.allclose(readings["on"], readings["off"])

@@ -179,29 +179,38 @@ def test_every_explorer_renders_headless(model):
 
 
 def test_distractor_view_reads_each_state_with_and_without_the_distractors():
-    from pclast_lite.core.config.representation import ProbeConfig
     from pclast_lite.data.exo import collect_exo
-    from pclast_lite.experiments.exo_study import fit_position_probes
     from pclast_lite.reporting import exo_explorer
-    from pclast_lite.representation.encoders import CompactEncoder
-    from pclast_lite.representation.registry import Representation
 
     exo = dataclasses.replace(pl.Settings.for_profile("quick").exo, walk_transitions=500)
     walk = collect_exo("hallway", "random", 500, exo, 0)
-    torch.manual_seed(0)
-    reps = {name: Representation(name, CompactEncoder(16, 16)) for name in ("acro", "curl")}
-    probe_config = ProbeConfig(steps=20)
-    probes = {name: fit_position_probes(rep, walk, probe_config) for name, rep in reps.items()}
-    explorer = exo_explorer.distractor_explorer(reps, probes, walk)
+    rng = np.random.default_rng(0)
+    states = [3, 50, 7, 400]
+
+    def metrics(shift):
+        readings = {key: rng.uniform(0, 1, (4, 2)).tolist() for key in ("on", "off")}
+        return {"explorer": {"states": states, **readings}, "switch_off_shift_px": shift}
+
+    noisy = {"acro": metrics(4.5), "curl": metrics(0.25)}
+    explorer = exo_explorer.distractor_explorer(noisy, walk)
     assert explorer.values() == {"representation": "acro", "distractors": "on", "state": 0}
-    assert "over 100 held-out states" in explorer.summary.value
-    readings = exo_explorer.agent_readings(reps["curl"], probes["curl"], walk)
-    truth = walk.states[probes["curl"].test[7]]
-    error = 100 * np.linalg.norm(readings["off"][7] - truth)
-    summary = explorer.set(representation="curl", distractors="off", state=7)
+    assert "moves its reading by 4.5 px on average" in explorer.summary.value
+    error = 100 * np.linalg.norm(np.array(noisy["curl"]["explorer"]["off"][2]) - walk.states[7])
+    summary = explorer.set(representation="curl", distractors="off", state=2)
     assert summary.startswith(f"curl: reads the agent {error:.1f} px from the truth")
+    assert summary.endswith("moves its reading by 0.2 px on average over the held-out states")
     assert len(explorer.figure().axes) == 2
     with pytest.raises(ValueError, match="distractors must be one of"):
         explorer.draw(matplotlib.figure.Figure(), representation="acro", distractors="x", state=0)
-    with pytest.raises(ValueError, match="must be those of the representations"):
-        exo_explorer.distractor_explorer(reps, {"acro": probes["acro"]}, walk)
+    with pytest.raises(ValueError, match=r"state must be in \[0, 3\]"):
+        explorer.draw(matplotlib.figure.Figure(), representation="acro", distractors="on", state=4)
+    with pytest.raises(ValueError, match="lack them"):
+        exo_explorer.distractor_explorer({"acro": {"agent_px": 1.0}}, walk)
+    other = metrics(1.0)
+    other["explorer"]["states"] = [1, 2, 3, 4]
+    with pytest.raises(ValueError, match="same held-out states"):
+        exo_explorer.distractor_explorer({**noisy, "homer": other}, walk)
+    beyond = metrics(1.0)
+    beyond["explorer"]["states"] = [1, 2, 3, 501]
+    with pytest.raises(ValueError, match="not states of the 500-step walk"):
+        exo_explorer.distractor_explorer({"acro": beyond}, walk)

@@ -8,29 +8,16 @@ import pytest
 
 import pclast_lite as pl
 from pclast_lite.__main__ import main as command_line
-from pclast_lite.core.config.studies import ExoConfig
 from pclast_lite.experiments import offline_grid, runner
 from pclast_lite.experiments.offline_grid import OFFLINE_QUALITIES, OfflineRun
 from pclast_lite.representation.registry import REPRESENTATIONS
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
-TINY_EXO = ExoConfig(
-    walk_transitions=400,
-    quality_transitions=200,
-    representation_steps=3,
-    cql_steps=3,
-    probe_steps=5,
-    pairs=3,
-    batch_size=32,
-    episode_steps=20,
-    distractors=1,
-)
-
 
 @pytest.fixture
-def tiny_settings(tmp_cache, tmp_output):
-    return dataclasses.replace(pl.Settings.for_profile("quick"), exo=TINY_EXO)
+def tiny_settings(tiny_exo_settings):
+    return tiny_exo_settings
 
 
 def test_the_grid_is_every_quality_by_every_representation():
@@ -71,8 +58,8 @@ def test_a_tiny_grid_records_each_cell_and_reads_it_back(tiny_settings, monkeypa
     for run, record in zip(runs, records, strict=True):
         assert record["status"] == "ok", record["error"]
         assert 0 <= record["metrics"]["success_rate"] <= 100
-        assert record["config"]["cql"]["gradient_steps"] == TINY_EXO.cql_steps
-        assert record["config"]["eval"]["pairs"] == TINY_EXO.pairs
+        assert record["config"]["cql"]["gradient_steps"] == tiny_settings.exo.cql_steps
+        assert record["config"]["eval"]["pairs"] == tiny_settings.exo.pairs
         # The representation the fit used is named, so a retrained one makes the record stale:
         # ACRO is φ of an inverse model, CURL a representation of its own objective.
         kind = {"acro": "models/", "curl": "representations/"}[run.representation]
@@ -88,15 +75,41 @@ def test_a_tiny_grid_records_each_cell_and_reads_it_back(tiny_settings, monkeypa
 def test_summaries_come_from_the_records(tiny_settings, monkeypatch):
     calls = []
 
-    def fake_records(runs, settings, n_jobs):
-        calls.append((len(runs), n_jobs))
+    def fake_records(runs, settings, n_jobs, rebuild_walks):
+        calls.append((len(runs), n_jobs, rebuild_walks))
         return [{"metrics": {"success_rate": float(i)}} for i, _ in enumerate(runs)]
 
     monkeypatch.setattr(offline_grid, "ok_records", fake_records)
     summaries = offline_grid.offline_summaries(tiny_settings, n_jobs=2)
-    assert calls == [(18, 2)]
+    assert calls == [(18, 2, False)]
     assert list(summaries)[:2] == [("medium", "acro"), ("medium", "pclast")]
     assert summaries["expert", "curl"] == {"success_rate": 17.0}
+
+
+def test_current_records_are_read_without_collecting_a_dataset(tiny_settings, monkeypatch):
+    runs = [OfflineRun("expert", "acro")]
+    monkeypatch.setattr(offline_grid, "offline_runs", lambda s, seeds: runs)
+    first = offline_grid.offline_summaries(tiny_settings)
+
+    def collect(*args):
+        raise RuntimeError("collected a dataset")
+
+    monkeypatch.setattr(offline_grid, "get_exo_dataset", collect)
+    assert offline_grid.offline_summaries(tiny_settings) == first
+    # A changed setting leaves no current record: that run goes through the sweep, which
+    # collects its dataset to compare the checksum.
+    longer = dataclasses.replace(tiny_settings.exo, cql_steps=4)
+    changed = dataclasses.replace(tiny_settings, exo=longer)
+    with pytest.raises(RuntimeError, match="collected a dataset"):
+        offline_grid.offline_summaries(changed)
+    # So does a record whose weights are no longer the cache's.
+    path = OfflineRun.folder(tiny_settings) / "expert-acro-s0.json"
+    record = json.loads(path.read_text())
+    record["checkpoints"][0]["weights_sha256"] = "0" * 64
+    record["sha256"] = runner._checksum(record)
+    path.write_text(json.dumps(record))
+    with pytest.raises(RuntimeError, match="collected a dataset"):
+        offline_grid.offline_summaries(tiny_settings)
 
 
 def test_a_failed_fit_is_named(tiny_settings, monkeypatch):

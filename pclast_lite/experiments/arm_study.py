@@ -2,7 +2,8 @@
 
 Everything the mazes' notebooks do, on RGB images of the arm: φ, f_AC, ψ and δ trained jointly
 on the random walk (:func:`arm_model`); a probe of the end-effector on frozen φ
-(:func:`probe_effector`); k-means on ψ, compared in end-effector and joint space
+(:func:`probe_effector`); the encoders' seconds per training step, timed side by side
+(:func:`encoder_step_seconds`); k-means on ψ, compared in end-effector and joint space
 (:func:`cluster_purity`); the hierarchy over the mapped walk and the planner rows of Table 1 on
 seeded start and goal poses (:func:`arm_pairs`, :func:`evaluate_arm_rows`).
 
@@ -12,6 +13,8 @@ the folded elbow can force a detour. Budgets are the mazes' ⌈2 · optimal⌉ +
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import torch
@@ -34,6 +37,7 @@ from pclast_lite.experiments.planner_rows import PLANNER_ROWS, budget_rates, ext
 from pclast_lite.planning.hierarchy import Hierarchy, build_hierarchy
 from pclast_lite.planning.planner import Planner
 from pclast_lite.representation.networks import PclastModel
+from pclast_lite.representation.training import seconds_per_step
 
 ARM_PLANNERS: dict[str, PlannerConfig] = {
     "paper": PlannerConfig.paper(),
@@ -42,6 +46,32 @@ ARM_PLANNERS: dict[str, PlannerConfig] = {
 """The two planner configurations run on the arm: the paper's, and the repository's default
 with the joint networks (the refitted δ and inverse model of notebook 04 are fitted on a maze's
 pixel table and are not built for RGB encoders)."""
+
+
+def encoder_step_seconds(
+    encoders: tuple[str, ...],
+    config: ArmConfig,
+    dataset: ArmDataset,
+    settings: Settings,
+    seed: int = 0,
+    steps: int = 10,
+    rounds: int = 3,
+) -> dict[str, float]:
+    """Seconds per joint training step of each of ``encoders`` on the arm's walk, timed here.
+
+    The encoders take turns for ``rounds`` rounds of ``steps`` steps each, and each keeps its
+    fastest round, so that the machine's load falls on all of them alike.
+    """
+    if not encoders or rounds < 1:
+        raise ValueError(f"give at least one encoder and one round; got {encoders!r}, {rounds!r}")
+    train_config = config.train(seed)
+    best = {encoder: float("inf") for encoder in encoders}
+    for _ in range(rounds):
+        for encoder in encoders:
+            model_config = dataclasses.replace(settings.model, encoder=encoder)
+            seconds = seconds_per_step(dataset, model_config, train_config, steps)
+            best[encoder] = min(best[encoder], seconds)
+    return best
 
 
 def probe_effector(

@@ -1,5 +1,5 @@
 """The command line a grid shares (``python -m pclast_lite table1 | ablations | forward-study |
-planner-grid | decomposition | distractors | offline-grid``):
+planner-grid | decomposition | distractors | representation-grid | offline-grid``):
 ``run``, ``status`` or ``verify``, the profile, the workers and the grid's own filters, with usage
 errors that exit 2.
 
@@ -13,6 +13,7 @@ import argparse
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from pclast_lite.core.config.settings import PROFILES, Settings
 from pclast_lite.core.config.studies import DISTRACTOR_VARIANTS, STUDIES
@@ -68,6 +69,13 @@ def _distractor_filters(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", nargs="+", type=int, help="default: ExoConfig.seed")
 
 
+def _representation_filters(parser: argparse.ArgumentParser) -> None:
+    representations = ("acro", "pclast", "inverse", "driml", "homer", "curl")
+    parser.add_argument("--representations", nargs="+", choices=representations)
+    parser.add_argument("--noise", nargs="+", choices=("noisy", "noise-free"))
+    parser.add_argument("--seeds", nargs="+", type=int, help="default: ExoConfig.seed")
+
+
 def _offline_filters(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--qualities", nargs="+", choices=("medium", "medium-expert", "expert"))
     representations = ("acro", "pclast", "inverse", "driml", "homer", "curl")
@@ -112,6 +120,12 @@ GRIDS: dict[str, Grid] = {
         "each remedy, probed, with φ's first-layer norms per pixel group.",
         _distractor_filters,
     ),
+    "representation-grid": Grid(
+        "pclast_lite.experiments.representation_grid",
+        "Notebook 07's representations: each trained on the noisy walk (ACRO and PCLaSt also "
+        "without the distractors), probed, clustered and, for PCLaSt, planned with.",
+        _representation_filters,
+    ),
     "offline-grid": Grid(
         "pclast_lite.experiments.offline_grid",
         "Notebook 07's offline RL (the paper's Fig. 7): CQL on each dataset quality of the noisy "
@@ -120,6 +134,21 @@ GRIDS: dict[str, Grid] = {
     ),
 }
 """The grids by command name."""
+
+
+def select_runs(
+    runs: list[Any], args: argparse.Namespace, fields: dict[str, str], command: str
+) -> list[Any]:
+    """The ``runs`` whose attribute ``fields[option]`` is among the values given for each
+    ``option`` of ``args`` (an option not given selects everything); a ValueError that names
+    ``command``'s help if none is left."""
+    for option, field in fields.items():
+        chosen = getattr(args, option)
+        if chosen:
+            runs = [run for run in runs if getattr(run, field) in chosen]
+    if not runs:
+        raise ValueError(f"the filters select no run; see `python -m pclast_lite {command} -h`")
+    return runs
 
 
 def _parser(grid: Grid, prog: str) -> argparse.ArgumentParser:
@@ -164,7 +193,7 @@ def grid_command(argv: list[str] | None, prog: str, name: str) -> int:
         if isinstance(value, list) and len(set(value)) != len(value):
             parser.error(f"--{option} lists a value twice: {value}")
     settings = Settings.for_profile(args.profile)
-    from pclast_lite.experiments.runner import print_status, run_and_report, status
+    from pclast_lite.experiments.grid_report import print_status, run_and_report, status
 
     try:
         runs = importlib.import_module(grid.module).grid_runs(settings, args)

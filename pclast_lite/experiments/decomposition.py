@@ -104,7 +104,7 @@ class DecompositionRun:
 
     @property
     def row(self) -> str:
-        """The maze: :func:`~pclast_lite.experiments.runner.status` counts the seeds per maze."""
+        """The maze: :func:`~pclast_lite.experiments.grid_report.status` counts its seeds."""
         return self.maze
 
     @property

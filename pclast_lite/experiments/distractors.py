@@ -77,7 +77,7 @@ class DistractorRun:
 
     @property
     def row(self) -> str:
-        """The variant: :func:`~pclast_lite.experiments.runner.status` counts its seeds."""
+        """The variant: :func:`~pclast_lite.experiments.grid_report.status` counts its seeds."""
         return self.variant
 
     @property

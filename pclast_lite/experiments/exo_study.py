@@ -4,6 +4,7 @@ what it is worth downstream (paper §4.6 and Fig. 7, on a maze).
 * :func:`fit_position_probes` and :func:`position_errors` (both: :func:`probe_errors`): a probe
   fitted on frozen features to the agent's position and to the first distractor's, each against
   chance (the error of predicting the mean position);
+* :func:`agent_readings`: where the agent probe reads the agent with the distractors on and off;
 * :func:`cluster_fragmentation`: notebook 03's metric for k-means clusters of the features;
 * :class:`ExoEnvFactory`: the evaluation episodes' noisy environments, seeded in turn;
 * :func:`offline_rl`: goal-conditioned CQL (:mod:`pclast_lite.baselines.cql`, sparse reward,
@@ -143,14 +144,32 @@ def probe_errors(
     return position_errors(fit_position_probes(representation, dataset, config), dataset)
 
 
+def agent_readings(
+    representation: Representation, probes: PositionProbes, dataset: ExoDataset
+) -> dict[str, np.ndarray]:
+    """Where the agent probe reads the agent ``(n, 2)`` on every held-out state, with the
+    distractors ``on`` and ``off`` (the same observations with only the agent's pixel lit)."""
+    noisy = dataset.observation_index(probes.test)
+    return {
+        "on": probes.predict("agent", representation.features(noisy)),
+        "off": probes.predict("agent", representation.features(noisy[:, :1])),
+    }
+
+
+def clustered_states(dataset: ExoDataset, config: ExoConfig, seed: int) -> np.ndarray:
+    """Indices of the ``config.cluster_states`` walk states :func:`cluster_fragmentation`
+    clusters, in its order."""
+    expect_type("config", config, ExoConfig)
+    return np.random.default_rng(seed).permutation(len(dataset.states))[: config.cluster_states]
+
+
 def cluster_fragmentation(
     representation: Representation, dataset: ExoDataset, config: ExoConfig, seed: int
 ) -> tuple[float, np.ndarray, np.ndarray]:
     """Fragmentation (notebook 03) of ``config.clusters`` k-means clusters of the features of
     ``config.cluster_states`` walk states, with the positions ``(n, 2)`` and cluster labels
     ``(n,)`` it was measured on."""
-    expect_type("config", config, ExoConfig)
-    pick = np.random.default_rng(seed).permutation(len(dataset.states))[: config.cluster_states]
+    pick = clustered_states(dataset, config, seed)
     features = representation.features(dataset.observation_index(pick))
     labels, _ = kmeans(features, config.clusters, seed)
     positions = dataset.states[pick]

@@ -29,6 +29,7 @@ from pclast_lite.core.config.studies import ExoConfig
 from pclast_lite.core.outputs import results_dir
 from pclast_lite.data.exo import QUALITIES, ExoDataset, get_exo_dataset
 from pclast_lite.evaluation.harness import evaluation_set
+from pclast_lite.experiments.cli import select_runs
 from pclast_lite.experiments.distractors import walk_of
 from pclast_lite.experiments.exo_study import ExoEnvFactory, offline_rl
 from pclast_lite.experiments.runner import check_seed, ok_records
@@ -72,7 +73,7 @@ class OfflineRun:
 
     @property
     def row(self) -> str:
-        """The representation: :func:`~pclast_lite.experiments.runner.status` counts its cells."""
+        """The representation: :func:`~.grid_report.status` counts its cells."""
         return self.representation
 
     @property
@@ -151,9 +152,11 @@ def offline_summaries(
 ) -> dict[tuple[str, str], dict[str, float]]:
     """Every run's summary of one seed (default ``settings.exo.seed``) by (quality,
     representation), from the grid's records: a run without a current record is fitted first,
-    in ``n_jobs`` workers (:func:`~pclast_lite.experiments.runner.ok_records`)."""
+    in ``n_jobs`` workers (:func:`~pclast_lite.experiments.runner.ok_records`). A record's
+    dataset checksum is taken from the record, so reading current records collects nothing."""
     runs = offline_runs(settings, None if seed is None else [seed])
-    records = ok_records(runs, settings, n_jobs)
+    # The three datasets take minutes to collect; a current record holds their checksums.
+    records = ok_records(runs, settings, n_jobs, rebuild_walks=False)
     pairs = zip(runs, records, strict=True)
     return {(run.quality, run.representation): record["metrics"] for run, record in pairs}
 
@@ -161,11 +164,5 @@ def offline_summaries(
 def grid_runs(settings: Settings, args: argparse.Namespace) -> list[OfflineRun]:
     """The runs that ``python -m pclast_lite offline-grid``'s filters select (see
     :mod:`pclast_lite.experiments.cli`)."""
-    runs = offline_runs(settings, args.seeds)
-    if args.qualities:
-        runs = [run for run in runs if run.quality in args.qualities]
-    if args.representations:
-        runs = [run for run in runs if run.representation in args.representations]
-    if not runs:
-        raise ValueError("the filters select no run; see `python -m pclast_lite offline-grid -h`")
-    return runs
+    fields = {"qualities": "quality", "representations": "representation"}
+    return select_runs(offline_runs(settings, args.seeds), args, fields, "offline-grid")

@@ -96,7 +96,7 @@ class PlannerGridRun:
 
     @property
     def row(self) -> str:
-        """The planner: :func:`~pclast_lite.experiments.runner.status` counts its runs."""
+        """The planner: :func:`~pclast_lite.experiments.grid_report.status` counts its runs."""
         return self.planner
 
     @property

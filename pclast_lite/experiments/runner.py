@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import sys
 import time
 import traceback
 from dataclasses import asdict
@@ -87,7 +86,8 @@ class RunSpec(Protocol):
 
     @property
     def row(self) -> str:
-        """The row of the grid's table the run belongs to (:func:`status` counts by it)."""
+        """The row of the grid's table the run belongs to (:func:`~.grid_report.status` counts
+        by it)."""
         ...
 
     @property
@@ -284,21 +284,33 @@ def is_finished(run: RunSpec, settings: Settings, folder: Path, dataset_sha256: 
 
     ``dataset_sha256`` is the checksum of the run's walk, as for :func:`run_config`.
     """
+    return _current_record(run, settings, folder, dataset_sha256) is not None
+
+
+def _current_record(
+    run: RunSpec, settings: Settings, folder: Path, dataset_sha256: str | None
+) -> dict[str, Any] | None:
+    """:func:`is_finished`'s record, or None; a ``dataset_sha256`` of None takes the walk's
+    checksum from the record itself."""
     path = folder / f"{run.run_id}.json"
     if not path.is_file():
-        return False
+        return None
     try:
         record = load_record(path, type(run))
     except ValueError:
-        return False
+        return None
     # The file name alone proves nothing: a record copied or renamed from another run, or
     # written in another profile, is not this run's.
     same_run = record["run"] == asdict(run) and record["profile"] == settings.profile
+    if not same_run or record["status"] != "ok":
+        return None
+    if dataset_sha256 is None:
+        dataset_sha256 = record["config"].get("dataset_sha256", "")
     current = record["config"] == _jsonable(run.record_config(settings, dataset_sha256))
     # The configuration names what was trained, not the weights: a model trained again (another
     # host, changed code) or replaced by a shipped one makes the record stale.
     fresh = not stale_checkpoints(record.get("checkpoints", []))
-    return same_run and record["status"] == "ok" and current and fresh
+    return record if current and fresh else None
 
 
 def walk_checksums(runs: list[RunSpec], settings: Settings) -> dict[str, str]:
@@ -338,63 +350,35 @@ def run_sweep(
     return [load_record(folder / f"{run.run_id}.json", type(run)) for run in runs]
 
 
-def ok_records(runs: list[RunSpec], settings: Settings, n_jobs: int = 1) -> list[dict[str, Any]]:
+def ok_records(
+    runs: list[RunSpec], settings: Settings, n_jobs: int = 1, rebuild_walks: bool = True
+) -> list[dict[str, Any]]:
     """:func:`run_sweep`'s records of ``runs``, in their order, after checking that every one is
-    ``ok``: a failed run is a ``RuntimeError`` naming it (its record says why)."""
-    records = run_sweep(runs, settings, n_jobs=n_jobs)
+    ``ok``: a failed run is a ``RuntimeError`` naming it (its record says why).
+
+    ``rebuild_walks=False`` first takes every record that is current in all but the walk's
+    checksum, which it reads from the record instead of collecting the walk again: for grids
+    whose walks take minutes to collect (notebook 07's expert datasets). A walk is a seeded
+    function of the configuration the record is compared on; ``verify`` rebuilds it. Only the
+    runs left without such a record go through :func:`run_sweep`.
+    """
+    runs = check_runs(runs)
+    found: dict[str, dict[str, Any]] = {}
+    if not rebuild_walks and runs:
+        folder = runs[0].folder(settings)
+        for run in runs:
+            record = _current_record(run, settings, folder, None)
+            if record is not None:
+                found[run.run_id] = record
+    todo = [run for run in runs if run.run_id not in found]
+    found.update((r["run_id"], r) for r in run_sweep(todo, settings, n_jobs=n_jobs))
+    records = [found[run.run_id] for run in runs]
     failed = [r["run_id"] for r in records if r["status"] != "ok"]
     if failed:
         raise RuntimeError(f"runs failed (their records say why): {failed}")
     return records
 
 
-def status(runs: list[RunSpec], folder: Path) -> dict[str, dict[str, int]]:
-    """Per row of the grid: how many of ``runs`` have an ``ok`` record, a ``failed`` one, or none.
-
-    It reads the records only (no dataset, model or configuration is built), so it answers at
-    once on an empty cache; ``invalid`` counts records that fail validation. Whether an ``ok``
-    record is still current is decided when the sweep runs (a changed setting reruns it).
-    """
-    counts: dict[str, dict[str, int]] = {}
-    for run in runs:
-        row = counts.setdefault(run.row, {"ok": 0, "failed": 0, "missing": 0, "invalid": 0})
-        path = folder / f"{run.run_id}.json"
-        if not path.is_file():
-            row["missing"] += 1
-            continue
-        try:
-            record = load_record(path, type(run))
-        except ValueError:
-            row["invalid"] += 1
-            continue
-        row["ok" if record["status"] == "ok" and record["run"] == asdict(run) else "failed"] += 1
-    return counts
-
-
-def print_status(counts: dict[str, dict[str, int]], folder: Path) -> None:
-    """Print :func:`status`'s counts as a table, one line per row and a total."""
-    columns = ("ok", "failed", "invalid", "missing")
-    print(f"records in {folder}")
-    print(f"{'row':24}" + "".join(f"{c:>9}" for c in columns))
-    for row, count in counts.items():
-        print(f"{row:24}" + "".join(f"{count[c]:9d}" for c in columns))
-    totals = {c: sum(count[c] for count in counts.values()) for c in columns}
-    print(f"{'total':24}" + "".join(f"{totals[c]:9d}" for c in columns))
-
-
 def read_record(run: RunSpec, settings: Settings) -> dict[str, Any]:
     """The validated record of ``run`` in its grid's folder for ``settings``' profile."""
     return load_record(run.folder(settings) / f"{run.run_id}.json", type(run))
-
-
-def run_and_report(runs: list[RunSpec], settings: Settings, folder: Path, n_jobs: int) -> int:
-    """:func:`run_sweep`, then print how many runs are ok and name the failed ones; the exit
-    code of the command lines (1 if any run failed)."""
-    start = time.perf_counter()
-    records = run_sweep(runs, settings, folder, n_jobs=n_jobs)
-    failed = [r["run_id"] for r in records if r["status"] != "ok"]
-    seconds = time.perf_counter() - start
-    print(f"{len(records) - len(failed)} of {len(records)} runs ok in {seconds:.0f} s")
-    for run_id in failed:
-        print(f"failed: {run_id}", file=sys.stderr)
-    return 1 if failed else 0
