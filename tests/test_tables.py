@@ -49,6 +49,20 @@ def test_seed_cell_takes_the_larger_of_the_seeds_spread_and_the_pooled_binomial_
         tables.seed_cell([50.0], 0)
 
 
+def test_seed_table_pools_each_cell_over_the_seeds():
+    by_seed = {
+        0: {("acro", "medium"): {"success_rate": 40.0}, ("curl", "medium"): {"success_rate": 8.0}},
+        1: {("acro", "medium"): {"success_rate": 60.0}, ("curl", "medium"): {"success_rate": 8.0}},
+    }
+    table = tables.seed_table(by_seed, 100)
+    assert table["acro", "medium"] == tables.seed_cell([40.0, 60.0], 100)
+    assert table["curl", "medium"] == tables.seed_cell([8.0, 8.0], 100)
+    with pytest.raises(ValueError, match="same cells"):
+        tables.seed_table({**by_seed, 2: {("acro", "medium"): {"success_rate": 1.0}}}, 100)
+    with pytest.raises(ValueError, match="at least one seed"):
+        tables.seed_table({}, 100)
+
+
 def test_comparisons_of_rows():
     table = {("A", "m"): (50.0, 2.0), ("B", "m"): (40.0, 2.0), ("C", "m"): (47.0, 1.0)}
     assert tables.clearly_beats(table, "A", "B", "m")  # 10 / 2.83 = 3.5 s.e.

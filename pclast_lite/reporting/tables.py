@@ -151,6 +151,24 @@ def seed_cell(rates: Iterable[float], pairs: int) -> Cell:
     return mean, max(spread, binomial)
 
 
+def seed_table(
+    by_seed: Mapping[int, Mapping[tuple[str, str], Mapping[str, float]]], pairs: int
+) -> Table:
+    """:func:`seed_cell` of every (row, column) of ``by_seed`` (a grid's summaries, seed ->
+    (row, column) -> metrics with ``success_rate``), over the seeds; every seed must hold the
+    same cells."""
+    if not by_seed:
+        raise ValueError("by_seed must hold at least one seed's summaries")
+    cells = [set(summaries) for summaries in by_seed.values()]
+    if any(keys != cells[0] for keys in cells):
+        raise ValueError(f"every seed must hold the same cells; seeds {sorted(by_seed)} differ")
+    first = next(iter(by_seed.values()))
+    return {
+        key: seed_cell([by_seed[seed][key]["success_rate"] for seed in by_seed], pairs)
+        for key in first
+    }
+
+
 def clearly_beats(table: Table, better: str, worse: str, maze: str) -> bool:
     """``better`` is ahead of ``worse`` on ``maze`` by more than 2 combined standard errors."""
     return z_gap(table[better, maze], table[worse, maze]) > 2.0

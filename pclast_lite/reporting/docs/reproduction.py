@@ -164,15 +164,18 @@ def _claim_exo_invariance(context: Context) -> list[str]:
 
 
 def _claim_exo_offline(context: Context) -> list[str]:
-    offline = context.metrics("07_exogenous_noise")["offline_rl"]
+    metrics = context.metrics("07_exogenous_noise")
+    # Means over the training seeds; each cell is [mean, standard error].
+    offline = metrics["offline_rl_seeds"]
     best, pclast = [], []
     for quality in QUALITIES:
-        scores = {r: offline[f"{quality}/{r}"]["success_rate"] for r in REPRESENTATION_NAMES}
+        scores = {r: offline[f"{quality}/{r}"][0] for r in REPRESENTATION_NAMES}
         best.append(max(scores, key=scores.get))
         pclast.append(scores["pclast"])
     winners = sorted({REPRESENTATION_NAMES[b] for b in best})
-    ours = f"CQL success, {' / '.join(QUALITIES)}: PCLaSt {format_value(pclast, '.0f')} %; "
-    ours += f"best: {format_value(Listing(tuple(winners)))} (07)"
+    seeds = len(metrics["seeds"])
+    ours = f"CQL success, {' / '.join(QUALITIES)}, mean of {seeds} seeds: PCLaSt "
+    ours += f"{format_value(pclast, '.0f')} %; best: {format_value(Listing(tuple(winners)))} (07)"
     return [
         "Fig. 7: PCLaSt gives offline RL its best scores under exogenous noise (§4.6)",
         "figure",
