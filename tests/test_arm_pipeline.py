@@ -17,7 +17,7 @@ from pclast_lite.evaluation.harness import arm_env, arm_pairs
 from pclast_lite.experiments import arm_study
 from pclast_lite.representation.encoders import ConvEncoder, PooledEncoder
 from pclast_lite.representation.networks import PclastModel
-from pclast_lite.representation.training import train
+from pclast_lite.representation.training import TrainResult, train
 
 ARM = PlanarArm()
 TINY = {"latent_dim": 8, "inverse_hidden": 8, "map_hidden": 8, "map_dim": 3, "forward_hidden": 8}
@@ -153,19 +153,12 @@ def test_encoder_step_seconds_times_the_encoders_in_turns_and_keeps_each_ones_be
     calls = []
     times = iter([3.0, 5.0, 1.0, 6.0, 2.0, 4.0])
 
-    def fake(dataset, model_config, train_config, steps):
-        calls.append(model_config.encoder)
-        return next(times)
+    def fake(dataset, model_config, train_config):
+        calls.append((model_config.encoder, train_config.steps))
+        return TrainResult(model=None, seconds=10 * next(times))
 
-    monkeypatch.setattr(arm_study, "seconds_per_step", fake)
+    monkeypatch.setattr(arm_study, "train", fake)
     best = arm_study.encoder_step_seconds(("pooled", "cnn"), config, walk, settings)
-    assert calls == ["pooled", "cnn"] * 3 and best == {"pooled": 1.0, "cnn": 4.0}
+    assert calls == [("pooled", 10), ("cnn", 10)] * 3 and best == {"pooled": 1.0, "cnn": 4.0}
     with pytest.raises(ValueError, match="at least one encoder"):
         arm_study.encoder_step_seconds((), config, walk, settings)
-
-
-def test_seconds_per_step_refuses_a_bad_step_count(walk):
-    from pclast_lite.representation.training import seconds_per_step
-
-    with pytest.raises(ValueError, match="steps must be a positive int"):
-        seconds_per_step(walk, ModelConfig(encoder="pooled", **TINY), TrainConfig(), 0)

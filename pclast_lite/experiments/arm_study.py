@@ -37,7 +37,7 @@ from pclast_lite.experiments.planner_rows import PLANNER_ROWS, budget_rates, ext
 from pclast_lite.planning.hierarchy import Hierarchy, build_hierarchy
 from pclast_lite.planning.planner import Planner
 from pclast_lite.representation.networks import PclastModel
-from pclast_lite.representation.training import seconds_per_step
+from pclast_lite.representation.training import train
 
 ARM_PLANNERS: dict[str, PlannerConfig] = {
     "paper": PlannerConfig.paper(),
@@ -64,12 +64,13 @@ def encoder_step_seconds(
     """
     if not encoders or rounds < 1:
         raise ValueError(f"give at least one encoder and one round; got {encoders!r}, {rounds!r}")
-    train_config = config.train(seed)
+    train_config = dataclasses.replace(config.train(seed), steps=steps)
     best = {encoder: float("inf") for encoder in encoders}
     for _ in range(rounds):
         for encoder in encoders:
             model_config = dataclasses.replace(settings.model, encoder=encoder)
-            seconds = seconds_per_step(dataset, model_config, train_config, steps)
+            # A fresh, uncached training run: a shipped model's seconds are another machine's.
+            seconds = train(dataset, model_config, train_config).seconds / steps
             best[encoder] = min(best[encoder], seconds)
     return best
 

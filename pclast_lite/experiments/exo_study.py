@@ -16,7 +16,7 @@ what it is worth downstream (paper §4.6 and Fig. 7, on a maze).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
@@ -26,7 +26,7 @@ from pclast_lite.baselines.cql import RelabelledWalk, fit_cql
 from pclast_lite.baselines.features import Standardiser
 from pclast_lite.core.config.base import expect_type
 from pclast_lite.core.config.baselines import CQLConfig
-from pclast_lite.core.config.planning import PlannerConfig
+from pclast_lite.core.config.planning import EvalConfig, PlannerConfig
 from pclast_lite.core.config.representation import ProbeConfig
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.config.studies import ExoConfig
@@ -69,6 +69,11 @@ class ExoEnvFactory:
         env.reset(seed=1_000_003 * self.config.seed + self.episodes)
         self.episodes += 1
         return env
+
+
+def eval_config(settings: Settings, config: ExoConfig) -> EvalConfig:
+    """Notebook 07's evaluation: the profile's :class:`EvalConfig` with ``config.pairs`` pairs."""
+    return replace(settings.eval, pairs=config.pairs)
 
 
 def _split(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -23,7 +23,6 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from pclast_lite.core.config.baselines import CQLConfig
-from pclast_lite.core.config.planning import EvalConfig
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.config.studies import ExoConfig
 from pclast_lite.core.outputs import results_dir
@@ -31,7 +30,7 @@ from pclast_lite.data.exo import QUALITIES, ExoDataset, get_exo_dataset
 from pclast_lite.evaluation.harness import evaluation_set
 from pclast_lite.experiments.cli import select_runs
 from pclast_lite.experiments.distractors import walk_of
-from pclast_lite.experiments.exo_study import ExoEnvFactory, offline_rl
+from pclast_lite.experiments.exo_study import ExoEnvFactory, eval_config, offline_rl
 from pclast_lite.experiments.runner import check_seed, ok_records
 from pclast_lite.representation.registry import REPRESENTATIONS, get_representation
 
@@ -125,11 +124,6 @@ class OfflineRun:
 def cql_config(settings: Settings, exo: ExoConfig) -> CQLConfig:
     """Notebook 07's CQL: the profile's :class:`CQLConfig` with ``exo.cql_steps`` updates."""
     return dataclasses.replace(settings.cql, gradient_steps=exo.cql_steps)
-
-
-def eval_config(settings: Settings, exo: ExoConfig) -> EvalConfig:
-    """Notebook 07's evaluation: the profile's :class:`EvalConfig` with ``exo.pairs`` pairs."""
-    return dataclasses.replace(settings.eval, pairs=exo.pairs)
 
 
 def offline_runs(settings: Settings, seeds: list[int] | None = None) -> list[OfflineRun]:

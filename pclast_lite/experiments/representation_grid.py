@@ -31,7 +31,6 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from pclast_lite.core.config.planning import EvalConfig
 from pclast_lite.core.config.settings import Settings
 from pclast_lite.core.config.studies import ExoConfig
 from pclast_lite.core.outputs import results_dir
@@ -44,6 +43,7 @@ from pclast_lite.experiments.exo_study import (
     ExoEnvFactory,
     agent_readings,
     cluster_fragmentation,
+    eval_config,
     fit_position_probes,
     planner_success,
     position_errors,
@@ -165,11 +165,6 @@ class RepresentationRun:
         """Load (or train) the representation on ``dataset`` and measure it: the record's
         metrics."""
         return {"metrics": measure(self, settings, dataset)}
-
-
-def eval_config(settings: Settings, exo: ExoConfig) -> EvalConfig:
-    """The planner's evaluation: the profile's :class:`EvalConfig` with ``exo.pairs`` pairs."""
-    return dataclasses.replace(settings.eval, pairs=exo.pairs)
 
 
 def _rounded(values: np.ndarray) -> list[Any]:

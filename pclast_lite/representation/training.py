@@ -218,33 +218,6 @@ def train(
     return TrainResult(model=model, log=log, seconds=time.perf_counter() - start - monitored)
 
 
-@with_threads
-def seconds_per_step(
-    dataset: TransitionDataset, model_config: ModelConfig, train_config: TrainConfig, steps: int
-) -> float:
-    """Seconds per step of :func:`train`'s loop (a batch, the joint loss, Adam's step) for a
-    fresh model, timed here over ``steps`` steps after one untimed warm-up step.
-
-    A cached or shipped model's recorded seconds are another machine's, and another moment's
-    load: a speed comparison times its candidates side by side with this.
-    """
-    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 1:
-        raise ValueError(f"steps must be a positive int; got {steps!r}")
-    model, rng = initial_model(model_config, train_config.seed)
-    model.centre_inputs(dataset, rng)
-    model.train()
-    optimizer = _optimizer(model, train_config)
-    elapsed = 0.0
-    for step in range(steps + 1):
-        start = time.perf_counter()
-        batch = sample_batch(len(dataset), model_config, train_config.batch_size, rng)
-        loss, _ = training_step(model, dataset, batch)
-        gradient_step(optimizer, loss)
-        if step:  # the first step pays for allocations the others reuse
-            elapsed += time.perf_counter() - start
-    return elapsed / steps
-
-
 # ---------------------------------------------------------------------------------------------
 # Checkpoints and the cache
 # ---------------------------------------------------------------------------------------------
