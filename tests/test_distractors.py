@@ -16,7 +16,7 @@ from pclast_lite.core.config.studies import ExoConfig
 from pclast_lite.core.io import json_sha256
 from pclast_lite.data.exo import collect_exo
 from pclast_lite.envs.exo_maze import tile_layout
-from pclast_lite.experiments import distractors, runner
+from pclast_lite.experiments import distractors, first_layer, runner
 from pclast_lite.experiments.distractors import DistractorRun
 from pclast_lite.experiments.first_layer import (
     AGENT,
@@ -406,3 +406,65 @@ def test_the_committed_records_are_valid_runner_records():
     for run in runs:
         record = runner.load_record(folder / f"{run.run_id}.json", DistractorRun)
         assert record["status"] == "ok" and record["run"] == {"variant": run.variant, "seed": 0}
+
+
+# --- why the distractors stay: the push and Adam's drift -------------------------------------
+
+
+def test_the_push_is_zero_on_unlit_pixels_and_its_average_never_exceeds_one_batch(walk):
+    model, _ = initial_model(SMALL, 0)
+    groups = walk_groups(walk)
+    push = first_layer.gradient_rms(model, walk, groups, 32, 4, seed=0)
+    assert set(push) == set(groups)
+    assert push[EMPTY] == {"rms": 0.0, "mean_rms": 0.0}
+    for name in (AGENT, "distractor_0"):
+        assert 0 < push[name]["mean_rms"] <= push[name]["rms"]
+    assert all(p.grad is None or not p.grad.any() for p in model.parameters())  # left clean
+    with pytest.raises(ValueError, match="batches"):
+        first_layer.gradient_rms(model, walk, groups, 32, 1, seed=0)
+    with pytest.raises(TypeError, match="PclastModel"):
+        first_layer.gradient_rms(model.encoder, walk, groups, 32, 4, seed=0)
+
+
+def test_adams_drift_on_pure_noise_ignores_the_noises_size_and_decay_stops_it():
+    def drift(decay, scale):
+        return first_layer.adam_noise_drift(1.0, 64, 1e-3, decay, 300, scale, seed=0, rows=8)
+
+    assert drift(0.0, 1e-6) == pytest.approx(drift(0.0, 1.0), rel=0.02)
+    assert drift(0.0, 1.0) > 1.0  # the walk moves the row away from its start
+    norms = [drift(decay, 1.0) for decay in (0.0, 3.0, 10.0)]
+    assert norms == sorted(norms, reverse=True) and norms[-1] < 1.0
+    with pytest.raises(ValueError, match="scale > 0"):
+        drift(0.0, 0.0)
+
+
+def test_probe_cells_average_the_seeds_of_each_variant_and_name_bad_keys():
+    def metrics(share):
+        probe = {"agent_px": 4.0, "distractor_share_of_chance": share}
+        return {"probes": {"acro": probe, "pclast": probe}}
+
+    summaries = {("today", 0): metrics(0.5), ("today", 1): metrics(0.7), ("vq-256", 0): metrics(1)}
+    cells = distractors.probe_cells(summaries, "acro", "distractor_share_of_chance")
+    assert cells["today"] == pytest.approx((0.6, 0.1, 2))
+    assert cells["vq-256"][0] == 1.0 and np.isnan(cells["vq-256"][1]) and cells["vq-256"][2] == 1
+    with pytest.raises(ValueError, match="metric must be one of"):
+        distractors.probe_cells(summaries, "acro", "agent")
+    with pytest.raises(ValueError, match="representation must be one of"):
+        distractors.probe_cells(summaries, "curl", "agent_px")
+
+
+def test_distractor_rows_average_the_distractor_groups():
+    pixel = {"agent": 9.0, "distractor_0": 1.0, "distractor_1": 3.0, "empty": 7.0}
+    metrics = {"first_layer": {"initial": {"pixel": pixel}, "trained": {"pixel": pixel}}}
+    assert distractors.distractor_rows(metrics, "trained") == 2.0
+    with pytest.raises(ValueError, match="when must be"):
+        distractors.distractor_rows(metrics, "final")
+
+
+def test_the_three_seed_records_read_without_building_a_walk(monkeypatch):
+    monkeypatch.setattr(distractors, "walk_of", lambda exo: pytest.fail("built a walk"))
+    full = pl.Settings.for_profile("full")
+    summaries = distractors.distractor_summaries(full, list(distractors.SEED_VARIANTS), [0, 1, 2])
+    assert len(summaries) == 3 * len(distractors.SEED_VARIANTS)
+    for (variant, seed), metrics in summaries.items():
+        assert metrics["probes"]["acro"]["distractor_share_of_chance"] > 0, (variant, seed)

@@ -84,6 +84,39 @@ def test_results_folder_per_profile(tmp_path, monkeypatch):
     assert results_folder(QUICK) == tmp_path / "results" / "quick" / "table1"
 
 
+def test_a_run_finished_by_another_sweep_while_this_one_waited_is_not_run_again(
+    tmp_path, fake_execute
+):
+    calls, _ = fake_execute
+    done, fresh = (
+        Run("cql", "acro", "sparse", "hallway", 1),
+        Run("cql", "pclast", "sparse", "hallway", 1),
+    )
+    run_one(done, QUICK, tmp_path)  # the other sweep's record, written while this one waited
+    for run in (done, fresh):
+        runner._claim_and_run(run, QUICK, tmp_path, "sha-of-hallway")
+    assert calls == [done.run_id, fresh.run_id]
+    assert is_finished(fresh, QUICK, tmp_path, "sha-of-hallway")
+
+
+def test_a_second_sweep_waits_for_the_first_one_and_reads_its_record(tmp_path, fake_execute):
+    import threading
+
+    from pclast_lite.core.cache import exclusive
+
+    calls, _ = fake_execute
+    run = Run("cql", "acro", "sparse", "hallway", 1)
+    args = (run, QUICK, tmp_path, "sha-of-hallway")
+    with exclusive(tmp_path / f"{run.run_id}.json"):  # the first sweep is computing the run
+        second = threading.Thread(target=runner._claim_and_run, args=args)
+        second.start()
+        second.join(timeout=0.5)
+        assert second.is_alive()  # blocked on the lock, not computing
+        run_one(run, QUICK, tmp_path)
+    second.join(timeout=30)
+    assert not second.is_alive() and calls == [run.run_id]
+
+
 def test_record_schema_and_validation(tmp_path, fake_execute):
     run = Run("cql", "acro", "sparse", "hallway", 1)
     record = run_one(run, QUICK, tmp_path)

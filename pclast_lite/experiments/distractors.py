@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +32,7 @@ from pclast_lite.core.config.studies import DISTRACTOR_VARIANTS as VARIANTS
 from pclast_lite.core.config.studies import ExoConfig
 from pclast_lite.core.outputs import results_dir
 from pclast_lite.data.exo import ExoDataset, get_exo_dataset
+from pclast_lite.evaluation.harness import mean_and_standard_error
 from pclast_lite.experiments.exo_study import probe_errors
 from pclast_lite.experiments.first_layer import (
     first_layer_norms,
@@ -38,7 +40,7 @@ from pclast_lite.experiments.first_layer import (
     norm_ratios,
     walk_groups,
 )
-from pclast_lite.experiments.runner import check_seed
+from pclast_lite.experiments.runner import check_seed, ok_records
 from pclast_lite.representation.networks import PclastModel
 from pclast_lite.representation.registry import inverse_model_configs, model_representation
 from pclast_lite.representation.training import get_trained, initial_model
@@ -51,6 +53,11 @@ FOLDER = "07_distractors"
 
 VQ_STATES = 20_000
 """Walk states whose quantised latents are counted for ``vq_codes_used``."""
+
+SEED_VARIANTS = ("today", "weight-decay-3", "weight-decay-10", "group-lasso-1", "vq-256")
+"""The variants measured on training seeds 0, 1 and 2 (the others on seed 0 only): today's
+setting and the remedies that put seed 0's distractor probe at or above 0.9 of chance with the
+smallest cost to the agent probe (ACRO: weight decay 3 and 10, VQ; PCLaSt: group lasso 1)."""
 
 
 @dataclass(frozen=True)
@@ -209,3 +216,44 @@ def grid_runs(settings: Settings, args: argparse.Namespace) -> list[DistractorRu
     """The runs that ``python -m pclast_lite distractors``' filters select (see
     :mod:`pclast_lite.experiments.cli`)."""
     return distractor_runs(settings, args.variants, args.seeds)
+
+
+def distractor_summaries(
+    settings: Settings, variants: list[str] | None = None, seeds: list[int] | None = None
+) -> dict[tuple[str, int], dict[str, Any]]:
+    """Every run's metrics by (variant, seed), from the study's records; a record current in all
+    but its walk's checksum is read without collecting the walk, and a run without one is run
+    first (:func:`~pclast_lite.experiments.runner.ok_records`)."""
+    runs = distractor_runs(settings, variants, seeds)
+    records = ok_records(runs, settings, rebuild_walks=False)
+    return {(run.variant, run.seed): r["metrics"] for run, r in zip(runs, records, strict=True)}
+
+
+def probe_cells(
+    summaries: dict[tuple[str, int], dict[str, Any]], representation: str, metric: str
+) -> dict[str, tuple[float, float, int]]:
+    """Per variant of ``summaries``, the mean ± s.e. over its seeds of one probe ``metric``
+    (``agent_px``, ``distractor_share_of_chance``, ...) of ``representation``, and the number of
+    seeds; a single seed's s.e. is NaN (its spread is unknown, not zero)."""
+    if representation not in REPRESENTATIONS:
+        raise ValueError(f"representation must be one of {REPRESENTATIONS}; got {representation!r}")
+    values: dict[str, list[float]] = {}
+    for (variant, _), metrics in summaries.items():
+        probes = metrics["probes"][representation]
+        if metric not in probes:
+            raise ValueError(f"metric must be one of {sorted(probes)}; got {metric!r}")
+        values.setdefault(variant, []).append(float(probes[metric]))
+    cells = {}
+    for variant, seen in values.items():
+        mean, error = mean_and_standard_error(seen)
+        cells[variant] = (mean, error if len(seen) > 1 else math.nan, len(seen))
+    return cells
+
+
+def distractor_rows(metrics: dict[str, Any], when: str) -> float:
+    """The mean first-layer row norm of a run's distractor pixels (every ``distractor_<i>``
+    group of ``first_layer[when]["pixel"]``), ``when`` ``"initial"`` or ``"trained"``."""
+    if when not in ("initial", "trained"):
+        raise ValueError(f"when must be 'initial' or 'trained'; got {when!r}")
+    norms = metrics["first_layer"][when]["pixel"]
+    return float(np.mean([v for k, v in norms.items() if k.startswith("distractor_")]))

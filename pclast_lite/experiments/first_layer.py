@@ -13,7 +13,9 @@ rows of the pixels that distractor lights, so their norms say what φ keeps of i
 * :func:`group_pixel_norms`: the mean norm of the effective rows of each group's pixels;
 * :func:`first_layer_norms`: that, and per table the mean row norm of the cells that lie in one
   group only (``shared``: the cells that straddle two groups);
-* :func:`norm_ratios`: trained over initial norms, entry by entry.
+* :func:`norm_ratios`: trained over initial norms, entry by entry;
+* :func:`gradient_rms`: how hard one batch of the training loss pushes each group's pixel rows;
+* :func:`adam_noise_drift`: how far Adam carries a row whose gradient is pure noise.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ from pclast_lite.data.exo import ExoDataset
 from pclast_lite.envs.exo_maze import AGENT_TILE, check_layout
 from pclast_lite.envs.observation import GRID_SIZE
 from pclast_lite.representation.encoders import IMAGE_PIXELS, POOL_FACTORS, CompactEncoder
+from pclast_lite.representation.networks import PclastModel
+from pclast_lite.representation.training import sample_batch, training_step
 
 AGENT = "agent"
 """The group of the agent's tile."""
@@ -217,3 +221,75 @@ def norm_ratios(
         }
         for table in after
     }
+
+
+def gradient_rms(
+    model: PclastModel,
+    walk: ExoDataset,
+    groups: dict[str, np.ndarray],
+    batch_size: int,
+    batches: int,
+    seed: int,
+) -> dict[str, dict[str, float]]:
+    """Per group, the gradient of the joint training loss (:func:`training_step`) on the rows of
+    its pixels in the finest table (one row per pixel) over ``batches`` batches of
+    ``batch_size`` from the training sampler: ``rms`` (the typical size of one batch's push)
+    and ``mean_rms`` (the size of the push averaged over the batches). Pure noise gives
+    ``mean_rms ≈ rms / √batches``."""
+    groups = _check_groups(groups)
+    if not isinstance(model, PclastModel):
+        raise TypeError(f"model must be a PclastModel; got {type(model).__name__}")
+    if not isinstance(batches, int) or batches < 2 or not isinstance(batch_size, int):
+        raise ValueError(f"need int batch_size and batches >= 2; got {batch_size!r}, {batches!r}")
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be at least 1; got {batch_size}")
+    table = _check_encoder(model.encoder).tables[0]
+    rng = np.random.default_rng(seed)
+    pushes = []
+    for _ in range(batches):
+        model.zero_grad()
+        batch = sample_batch(len(walk.actions), model.config, batch_size, rng)
+        loss, _ = training_step(model, walk, batch)
+        loss.backward()
+        pushes.append(table.grad.detach().clone())
+    model.zero_grad()
+    stacked = torch.stack(pushes)
+    out = {}
+    for name, pixels in groups.items():
+        rows = stacked[:, torch.as_tensor(pixels)]
+        out[name] = {
+            "rms": float(rows.pow(2).mean().sqrt()),
+            "mean_rms": float(rows.mean(dim=0).pow(2).mean().sqrt()),
+        }
+    return out
+
+
+def adam_noise_drift(
+    initial_norm: float,
+    width: int,
+    lr: float,
+    weight_decay: float,
+    steps: int,
+    scale: float,
+    seed: int,
+    rows: int = 64,
+) -> float:
+    """Mean norm of ``rows`` rows of ``width`` weights (each starting at ``initial_norm``) after
+    ``steps`` Adam steps (AdamW with decoupled ``weight_decay`` when it is positive) whose every
+    gradient is independent noise of size ``scale``: the path of a weight no loss pulls. A pixel's
+    effective row (:func:`pixel_weights`) sums one row of each of the five tables, each walking on
+    its own, so its expected squared norm is that of one row of ``5 × 256`` such weights."""
+    if initial_norm < 0 or min(width, steps, rows) < 1 or scale <= 0 or lr <= 0 or weight_decay < 0:
+        raise ValueError(
+            "need initial_norm >= 0, width, steps and rows >= 1, scale > 0, lr > 0 and "
+            f"weight_decay >= 0; got {initial_norm}, {width}, {steps}, {rows}, {scale}, {lr}, "
+            f"{weight_decay}"
+        )
+    generator = torch.Generator().manual_seed(seed)
+    start = torch.randn(rows, width, generator=generator)
+    weights = torch.nn.Parameter(start / start.norm(dim=1, keepdim=True) * initial_norm)
+    optimizer = torch.optim.AdamW([weights], lr=lr, weight_decay=weight_decay)
+    for _ in range(steps):
+        weights.grad = torch.randn(rows, width, generator=generator) * scale
+        optimizer.step()
+    return float(weights.detach().norm(dim=1).mean())

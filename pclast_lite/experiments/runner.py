@@ -29,7 +29,12 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from pclast_lite.core.cache import describe_checkpoints, stale_checkpoints, trace_checkpoints
+from pclast_lite.core.cache import (
+    describe_checkpoints,
+    exclusive,
+    stale_checkpoints,
+    trace_checkpoints,
+)
 from pclast_lite.core.config.settings import PROFILES, Settings
 from pclast_lite.core.device import one_thread, run_parallel
 from pclast_lite.core.io import json_sha256, write_json
@@ -320,6 +325,15 @@ def walk_checksums(runs: list[RunSpec], settings: Settings) -> dict[str, str]:
     return {key: first[key].walk(settings).sha256 for key in sorted(first)}
 
 
+def _claim_and_run(run: RunSpec, settings: Settings, folder: Path, dataset_sha256: str) -> None:
+    """:func:`run_one`, unless another process finished ``run`` while this sweep waited for it:
+    two notebooks' sweeps that share a run (04's and 05's planner rows, on two test workers)
+    then compute it once, the second reading the first one's record."""
+    with exclusive(folder / f"{run.run_id}.json"):
+        if not is_finished(run, settings, folder, dataset_sha256):
+            run_one(run, settings, folder)
+
+
 def run_sweep(
     runs: list[RunSpec], settings: Settings, folder: Path | None = None, n_jobs: int = 1
 ) -> list[dict[str, Any]]:
@@ -338,7 +352,8 @@ def run_sweep(
     todo.sort(key=lambda r: r.cost_rank)
     started = time.time()
     try:
-        run_parallel(run_one, [(run, settings, folder) for run in todo], n_jobs)
+        calls = [(run, settings, folder, checksums[run.walk_key]) for run in todo]
+        run_parallel(_claim_and_run, calls, n_jobs)
     except Exception:
         error = traceback.format_exc()
         for run in todo:
