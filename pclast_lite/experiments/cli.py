@@ -1,5 +1,5 @@
 """The command line a grid shares (``python -m pclast_lite table1 | ablations | forward-study |
-planner-grid | decomposition | distractors | representation-grid | offline-grid``):
+planner-grid | decomposition | distractors | representation-grid | offline-grid | conv-ppo``):
 ``run``, ``status`` or ``verify``, the profile, the workers and the grid's own filters, with usage
 errors that exit 2.
 
@@ -83,6 +83,18 @@ def _offline_filters(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", nargs="+", type=int, help="default: ExoConfig.seed")
 
 
+def _conv_ppo_filters(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--environments", nargs="+", choices=("arm", "hallway", "rooms", "spiral"))
+    parser.add_argument("--rewards", nargs="+", choices=("dense", "sparse"))
+    parser.add_argument("--seeds", nargs="+", type=int, help="default: 0")
+    parser.add_argument(
+        "--steps",
+        type=int,
+        default=100_000,
+        help="environment steps per run (default: the grid and its longer runs)",
+    )
+
+
 GRIDS: dict[str, Grid] = {
     "table1": Grid(
         "pclast_lite.experiments.table1",
@@ -131,6 +143,11 @@ GRIDS: dict[str, Grid] = {
         "Notebook 07's offline RL (the paper's Fig. 7): CQL on each dataset quality of the noisy "
         "maze with each frozen representation.",
         _offline_filters,
+    ),
+    "conv-ppo": Grid(
+        "pclast_lite.experiments.conv_ppo",
+        "PPO on images with a convolutional encoder (NatureCNN), beside Table 1's PPO rows.",
+        _conv_ppo_filters,
     ),
 }
 """The grids by command name."""

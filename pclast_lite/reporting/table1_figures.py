@@ -122,3 +122,35 @@ def table1_figure(
     fig.suptitle("Table 1: our runs (bars) and the paper (dots)")
     fig.tight_layout(rect=(0, 0, 1, 0.95))
     return fig
+
+
+def conv_ppo_figure(
+    conv: dict[tuple[str, str], dict[str, Any]],
+    linear: dict[tuple[str, str], dict[str, Any]],
+    longer: dict[tuple[str, str], dict[str, Any]],
+) -> matplotlib.figure.Figure:
+    """PPO's curves on images, a panel per environment: the convolutional encoder's records
+    (``conv``, :mod:`pclast_lite.experiments.conv_ppo`) solid, those with a larger budget
+    (``longer``) dotted, Table 1's linear image rows of the same seed (``linear``) dashed; all
+    keyed by (environment, reward)."""
+    environments = sorted({environment for environment, _ in conv}, key=lambda e: e != ARM)
+    fig, axes = plt.subplots(1, len(environments), figsize=(5.5 * len(environments), 3.8))
+    for ax, environment in zip(np.atleast_1d(axes), environments, strict=True):
+        for reward, colour in (("dense", "tab:blue"), ("sparse", "tab:orange")):
+            for records, style, encoder in ((conv, "-", "CNN"), (linear, "--", "linear")):
+                curve = records[environment, reward]["curve"]
+                label = f"{encoder}, {reward}"
+                ax.plot(curve["steps"], curve["success_rate"], style, color=colour, label=label)
+            if (environment, reward) in longer:
+                curve = longer[environment, reward]["curve"]
+                label = f"CNN, {reward}, {round(curve['steps'][-1], -4) // 1000}K steps"
+                ax.plot(curve["steps"], curve["success_rate"], ":", color=colour, label=label)
+        ax.set_xscale("log")
+        ax.set(title=column_title(environment), xlabel="environment steps")
+        ax.set(ylabel="success on curve pairs (%)", ylim=(0, 100))
+        ax.legend(fontsize=7)
+    fig.suptitle(
+        "PPO on images: a CNN (solid; dotted, a longer run) and Table 1's linear layer (dashed)"
+    )
+    fig.tight_layout()
+    return fig

@@ -132,6 +132,30 @@ def _claim_arm_baselines(context: Context) -> list[str]:
     ]
 
 
+def _claim_arm_conv_ppo(context: Context) -> list[str]:
+    from pclast_lite.reporting import tables
+
+    # "environment/reward/steps" -> [[CNN mean, s.e.], [Table 1's linear row: mean, s.e.]]
+    conv = context.metrics("06_baselines")["conv_ppo"]
+    reported, parts, linear, holds = [], [], [], []
+    for reward in ("dense", "sparse"):
+        cell = reported_cell(f"PPO ({reward})", "arm")
+        reported.append(f"{cell[0]:.1f}")
+        keys = [k for k in conv if k.startswith(f"arm/{reward}/")]
+        keys.sort(key=lambda k: int(k.split("/")[2]))  # by budget
+        linear.append(f"{conv[keys[0]][1][0]:.0f}")
+        for key in keys:
+            cnn = tuple(conv[key][0])
+            parts.append(f"{cnn[0]:.0f} ({reward}, {int(key.split('/')[2]) // 1000}K steps)")
+            holds.append(tables.z_gap(cnn, cell) > -2)
+    return [
+        "Table 1, Sawyer-Reach: PPO on the image (%, dense / sparse), read by a CNN",
+        " / ".join(reported),
+        f"NatureCNN, one seed: {', '.join(parts)}; a linear layer: {' / '.join(linear)} (06)",
+        count_verdict(sum(holds), len(holds)),
+    ]
+
+
 def _claim_search(context: Context) -> list[str]:
     metrics = context.metrics("05_planning")
     ratios = [metrics["search_ratio_n2_over_n5"]["paper"][m] for m in MAZES]
@@ -259,6 +283,7 @@ _REPRODUCTION: tuple[Callable[[Context], list[str]], ...] = (
     _claim_search,
     _claim_arm,
     _claim_arm_baselines,
+    _claim_arm_conv_ppo,
     _claim_exo_invariance,
     _claim_exo_offline,
     _claim_kmax,
