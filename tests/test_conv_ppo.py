@@ -15,7 +15,6 @@ from pclast_lite.baselines.conv_ppo import (
     ArmImagePairEnv,
     MazeImagePairEnv,
     image_observer,
-    one_hot_images,
 )
 from pclast_lite.baselines.features import position_index
 from pclast_lite.baselines.ppo import ppo_policy
@@ -28,17 +27,6 @@ from pclast_lite.experiments.conv_ppo import ConvPPORun
 QUICK, FULL = pl.Settings.for_profile("quick"), pl.Settings.for_profile("full")
 
 
-def test_one_hot_images_light_one_pixel_each_and_reject_bad_indices():
-    images = one_hot_images(np.array([0, 9999, 123]))
-    assert images.shape == (3, 100, 100) and images.dtype == np.uint8
-    assert (images.reshape(3, -1).argmax(axis=1) == [0, 9999, 123]).all()
-    assert (images.reshape(3, -1).sum(axis=1) == 255).all()
-    with pytest.raises(ValueError, match=r"\[0, 10000\)"):
-        one_hot_images(np.array([10000]))
-    with pytest.raises(ValueError, match="1-d int"):
-        one_hot_images(np.array([[1, 2]]))
-
-
 def test_the_maze_env_shows_the_current_and_the_goal_pixel():
     env = MazeImagePairEnv(pl.HALLWAY, "dense", 20)
     observation, _ = env.reset(seed=3)
@@ -46,6 +34,7 @@ def test_the_maze_env_shows_the_current_and_the_goal_pixel():
     assert env.observation_space.contains(observation)
     maze_env = env.pair_env.maze_env
     flat = observation.reshape(2, -1)
+    assert (flat.max(axis=1) == 255).all() and ((flat > 0).sum(axis=1) == 1).all()
     assert flat.argmax(axis=1).tolist() == [
         position_index(maze_env.position),
         position_index(maze_env.goal),

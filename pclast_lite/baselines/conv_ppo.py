@@ -28,7 +28,6 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import NatureCNN
 
 from pclast_lite.baselines.agent import LearningCurve, Observe, Policy, Scorer
-from pclast_lite.baselines.features import PIXELS
 from pclast_lite.baselines.goal_env import PairIndexEnv, scaled_action
 from pclast_lite.baselines.ppo import fit_ppo
 from pclast_lite.core.config.baselines import PPOConfig
@@ -36,23 +35,11 @@ from pclast_lite.core.device import with_threads
 from pclast_lite.envs.arm import IMAGE_SIZE as ARM_SIDE
 from pclast_lite.envs.arm_reach import ArmReachEnv
 from pclast_lite.envs.maze import Maze
-from pclast_lite.envs.observation import GRID_SIZE
+from pclast_lite.envs.observation import GRID_SIZE, render_observations
 
 
 def _image_space(channels: int, side: int) -> spaces.Box:
     return spaces.Box(0, 255, shape=(channels, side, side), dtype=np.uint8)
-
-
-def one_hot_images(indices: np.ndarray) -> np.ndarray:
-    """``uint8`` images ``(n, 100, 100)``, 255 at each flat pixel index of ``indices`` ``(n,)``."""
-    indices = np.asarray(indices)
-    if indices.ndim != 1 or not np.issubdtype(indices.dtype, np.integer):
-        raise ValueError(f"indices must be a 1-d int array; got shape {indices.shape}")
-    if len(indices) and (indices.min() < 0 or indices.max() >= PIXELS):
-        raise ValueError(f"pixel indices must lie in [0, {PIXELS}); got {indices}")
-    images = np.zeros((len(indices), PIXELS), np.uint8)
-    images[np.arange(len(indices)), indices] = 255
-    return images.reshape(-1, GRID_SIZE, GRID_SIZE)
 
 
 class MazeImagePairEnv(gym.Env):
@@ -64,22 +51,24 @@ class MazeImagePairEnv(gym.Env):
         self.observation_space = _image_space(2, GRID_SIZE)
         self.action_space = self.pair_env.action_space
 
-    @staticmethod
-    def _images(pair: np.ndarray) -> np.ndarray:
-        return one_hot_images(pair.astype(np.int64))
+    def _images(self) -> np.ndarray:
+        # The renderer the harness's images come from, so the policy sees what training showed.
+        maze_env = self.pair_env.maze_env
+        images = render_observations(np.stack([maze_env.position, maze_env.goal]))
+        return images[:, 0] * np.uint8(255)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Draw a start and a goal (or take them from ``options``) as the maze env does."""
         super().reset(seed=seed)
-        pair, info = self.pair_env.reset(seed=seed, options=options)
-        return self._images(pair), info
+        _, info = self.pair_env.reset(seed=seed, options=options)
+        return self._images(), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Move by ``0.2 · action``, as :class:`PairIndexEnv`."""
-        pair, reward, terminated, truncated, info = self.pair_env.step(action)
-        return self._images(pair), reward, terminated, truncated, info
+        _, reward, terminated, truncated, info = self.pair_env.step(action)
+        return self._images(), reward, terminated, truncated, info
 
 
 class ArmImagePairEnv(gym.Env):

@@ -245,23 +245,28 @@ def gradient_rms(
         raise ValueError(f"batch_size must be at least 1; got {batch_size}")
     table = _check_encoder(model.encoder).tables[0]
     rng = np.random.default_rng(seed)
-    pushes = []
+    index = {name: torch.as_tensor(pixels) for name, pixels in groups.items()}
+    # Running sums of the grouped rows only: the whole table's gradients of 30 batches would
+    # take 300 MB.
+    total = {name: torch.zeros(len(rows), table.shape[1]) for name, rows in index.items()}
+    square = dict.fromkeys(index, 0.0)
     for _ in range(batches):
         model.zero_grad()
         batch = sample_batch(len(walk.actions), model.config, batch_size, rng)
         loss, _ = training_step(model, walk, batch)
         loss.backward()
-        pushes.append(table.grad.detach().clone())
+        for name, rows in index.items():
+            push = table.grad.detach()[rows]
+            total[name] += push
+            square[name] += float(push.pow(2).sum())
     model.zero_grad()
-    stacked = torch.stack(pushes)
-    out = {}
-    for name, pixels in groups.items():
-        rows = stacked[:, torch.as_tensor(pixels)]
-        out[name] = {
-            "rms": float(rows.pow(2).mean().sqrt()),
-            "mean_rms": float(rows.mean(dim=0).pow(2).mean().sqrt()),
+    return {
+        name: {
+            "rms": (square[name] / (batches * total[name].numel())) ** 0.5,
+            "mean_rms": float((total[name] / batches).pow(2).mean().sqrt()),
         }
-    return out
+        for name in index
+    }
 
 
 def adam_noise_drift(
