@@ -320,3 +320,16 @@ def test_state_waypoints_are_states_of_the_walk():
         assert np.all(distances == 0)
         assert np.all(level.assign(level.representatives) == np.arange(level.k))
     assert [len(p) for p in hierarchy.parents] == [24, 6, 3]
+
+
+def test_mapped_walk_maps_each_pixel_once_and_equals_the_state_by_state_map(tiny_model):
+    import pclast_lite as pl
+    from pclast_lite.planning.hierarchy import mapped_walk
+
+    walk = pl.collect("hallway", 3000, 0)
+    direct = tiny_model.map_latents(tiny_model.encode_positions(walk.states))
+    mapped = mapped_walk(tiny_model, walk)
+    assert mapped.shape == (len(walk.states), tiny_model.config.map_dim)
+    np.testing.assert_array_equal(mapped, direct)
+    # the walk revisits pixels, so the shortcut has work to skip
+    assert len(np.unique(pl.position_to_index(walk.states))) < 0.7 * len(walk.states)
