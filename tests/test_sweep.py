@@ -124,7 +124,7 @@ def test_record_schema_and_validation(tmp_path, fake_execute):
     assert set(RECORD_KEYS) <= set(record)
     assert record["status"] == "ok" and record["error"] is None
     assert record["metrics"]["spl"] is None  # NaN is stored as JSON null
-    assert record["config"]["method"]["gradient_steps"] == 200
+    assert record["config"]["method"]["gradient_steps"] == QUICK.cql.gradient_steps == 100
     assert record["config"]["dataset_sha256"] == "sha-of-hallway"
     assert "stable-baselines3" in record["versions"]
     assert record["versions"]["torch_threads"] == "1"  # what the run used, not the caller's

@@ -27,7 +27,7 @@ MAZE = "hallway"
 QUICK_PAIRS = 10
 """Start/goal pairs of the planners outside the full profile."""
 
-QUICK_LANDING_STEPS = 500
+QUICK_LANDING_STEPS = 200
 """Training steps of exercise 2's landing models outside the full profile."""
 
 MOVES = 5000

@@ -161,9 +161,12 @@ def _quick() -> Settings:
         # A failed planner episode runs to the long budget: 30 steps instead of 100 halves the
         # planner grids' time (their success at 100 steps is read on the full records).
         eval=EvalConfig(pairs=25, training_seeds=(0,), mazes=("hallway",), long_budget=30),
-        ppo=PPOConfig(image_steps=4096, representation_steps=4096, curve_points=2),
-        cql=CQLConfig(gradient_steps=200, curve_points=2),
-        rig=RIGConfig(env_steps=1000, learning_starts=300, vae_steps=200, curve_points=2),
+        # The baselines' quick runs only show that each one trains, scores and records (Table 1's
+        # claims are checked on the full records): one PPO rollout, a few updates each. The VAE
+        # keeps 200 steps: notebook 06 asserts its reconstruction beats a know-nothing guess.
+        ppo=PPOConfig(image_steps=2048, representation_steps=2048, curve_points=2),
+        cql=CQLConfig(gradient_steps=100, curve_points=2),
+        rig=RIGConfig(env_steps=600, learning_starts=200, vae_steps=200, curve_points=2),
         map_fit=MapFitConfig(steps=200),
         # The ladder ends at the paper's refit, the shipped one (nothing to train).
         forward_study=ForwardStudyConfig(lengths=(100, 20_000), design_steps=100),
