@@ -252,9 +252,11 @@ def representation_summaries(
 ) -> dict[tuple[str, str], dict[str, Any]]:
     """Every run's metrics of one seed (default ``settings.exo.seed``) by (representation,
     noise), from the grid's records: a run without a current record runs first, in ``n_jobs``
-    workers (:func:`~pclast_lite.experiments.runner.ok_records`)."""
+    workers (:func:`~pclast_lite.experiments.runner.ok_records`). A record's walk checksum is
+    taken from the record, so reading current records collects nothing (``verify`` does)."""
     runs = representation_runs(settings, None if seed is None else [seed])
-    records = ok_records(runs, settings, n_jobs)
+    # Notebook 07 reads three seeds' records: collecting their walks took about 5 s each.
+    records = ok_records(runs, settings, n_jobs, rebuild_walks=False)
     pairs = zip(runs, records, strict=True)
     return {(run.representation, run.noise): record["metrics"] for run, record in pairs}
 
