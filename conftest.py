@@ -54,7 +54,7 @@ def pytest_sessionstart(session: pytest.Session) -> None:
             os.environ["PCLAST_THREADS"] = before
 
 
-LONGEST_FIRST = ("05_", "06_", "04_", "09_", "07_")
+LONGEST_FIRST = ("05_", "06_", "04_", "07_", "09_")
 """Notebooks that start first, longest first (by a timed run of the test command: 05 and 06
 together about 1800 s of worker time, 04 740 s, 09 560 s, 07 480 s; every other file under
 300 s), so that no long notebook starts last and leaves the other worker idle at the end."""
