@@ -59,6 +59,9 @@ LONGEST_FIRST = ("05_", "06_", "04_", "07_", "09_")
 together about 1800 s of worker time, 04 740 s, 09 560 s, 07 480 s; every other file under
 300 s), so that no long notebook starts last and leaves the other worker idle at the end."""
 
+SOLUTIONS = "tests/test_solutions.py::test_exercise["
+"""The node ids of the solutions' exercises, ``...test_exercise[<notebook>-<number>]``."""
+
 FOLLOWS = {"06_baselines_table1.ipynb": "05_hierarchical_planning.ipynb"}
 """Notebooks that run on the same worker right after another: 06 reads the planner rows that
 05 writes in this profile and would evaluate them all again (about 350 s) if 05 had not run."""
@@ -82,6 +85,10 @@ def pytest_xdist_make_scheduler(config: pytest.Config, log: object) -> object | 
 
     class NotebookScheduling(LoadScopeScheduling):
         def _split_scope(self, nodeid: str) -> str:
+            # The solutions' exercises (about 200 s in all) are one scope per notebook, so that
+            # both workers share them instead of one module running them all at the end.
+            if nodeid.startswith(SOLUTIONS):
+                return SOLUTIONS + nodeid.removeprefix(SOLUTIONS).rpartition("-")[0]
             scope = super()._split_scope(nodeid)
             name = scope.rpartition("/")[2]
             return scope.removesuffix(name) + FOLLOWS[name] if name in FOLLOWS else scope
