@@ -4,8 +4,7 @@ PY := $(VENV)/bin/python
 
 $(VENV)/.installed: environment.txt requirements-ray.txt pyproject.toml
 	python3 -m venv $(VENV)
-	# --no-compile: Python compiles what it imports on first use (29 of 69 s of install saved)
-	$(PY) -m pip install --no-compile -r environment.txt -r requirements-ray.txt
+	$(PY) -m pip install -r environment.txt -r requirements-ray.txt
 	touch $@
 
 .PHONY: setup reproduce test lint bench lab docs explorers-check
