@@ -55,9 +55,10 @@ def pytest_sessionstart(session: pytest.Session) -> None:
 
 
 LONGEST_FIRST = ("05_", "06_", "04_", "07_", "09_")
-"""Notebooks that start first, longest first (by a timed run of the test command: 05 and 06
-together about 1800 s of worker time, 04 740 s, 09 560 s, 07 480 s; every other file under
-300 s), so that no long notebook starts last and leaves the other worker idle at the end."""
+"""Notebooks that start first, longest first (by the timed run of the test command at fd292bc,
+results/test_command.json: 05 and 06 together 360 s of worker time, 04 250 s, 07 230 s, 09 90 s;
+every other notebook under 90 s), so that no long notebook starts last and leaves the other
+worker idle at the end."""
 
 SOLUTIONS = "tests/test_solutions.py::test_exercise["
 """The node ids of the solutions' exercises, ``...test_exercise[<notebook>-<number>]``."""
