@@ -27,6 +27,17 @@ for _variable in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """Under pytest-xdist, cap each sweep's worker processes (``PCLAST_JOBS``) at the cores per
+    pytest worker, before the workers start: with ``-n 2`` on two cores a notebook's sweep then
+    runs in its own kernel instead of starting two more processes (each importing torch and
+    loading the models again) beside two busy workers."""
+    workers = config.getoption("numprocesses", default=None)
+    if hasattr(config, "workerinput") or not isinstance(workers, int) or workers < 1:
+        return
+    os.environ.setdefault("PCLAST_JOBS", str(max(1, (os.cpu_count() or 1) // workers)))
+
+
 def pytest_sessionstart(session: pytest.Session) -> None:
     """Warm the shared caches once, in the controller, when notebooks are in the run."""
     config = session.config

@@ -174,8 +174,18 @@ def _thread_count_and_square(x):
     return torch.get_num_threads(), x * x
 
 
-def test_run_parallel_in_order_and_single_threaded():
+def _pid_and_threads(x):
+    import os
+
+    import torch
+
+    return os.getpid(), torch.get_num_threads(), x
+
+
+def test_run_parallel_in_order_and_single_threaded(monkeypatch):
     from pclast_lite.core.device import run_parallel
+
+    monkeypatch.delenv("PCLAST_JOBS", raising=False)  # the test command sets it (conftest)
 
     assert [r[1] for r in run_parallel(_thread_count_and_square, [(1,), (2,), (3,)], 1)] == [
         1,
@@ -185,3 +195,26 @@ def test_run_parallel_in_order_and_single_threaded():
     results = run_parallel(_thread_count_and_square, [(i,) for i in range(4)], 2)
     assert [r[1] for r in results] == [0, 1, 4, 9]
     assert all(threads == 1 for threads, _ in results)
+
+
+def test_pclast_jobs_caps_the_workers(monkeypatch):
+    import os
+
+    import torch
+
+    from pclast_lite.core import device
+
+    monkeypatch.setenv("PCLAST_JOBS", "1")
+    with device.torch_threads(2):
+        results = device.run_parallel(_pid_and_threads, [(i,) for i in range(3)], 2)
+        assert torch.get_num_threads() == 2
+    # Capped at one: in this process, one thread each (as a worker runs them), in order.
+    assert results == [(os.getpid(), 1, i) for i in range(3)]
+    monkeypatch.setenv("PCLAST_JOBS", "2")
+    assert device.job_limit() == 2
+    monkeypatch.delenv("PCLAST_JOBS")
+    assert device.job_limit() is None
+    for bad in ("0", "two", "-1", "1.5"):
+        monkeypatch.setenv("PCLAST_JOBS", bad)
+        with pytest.raises(ValueError, match="PCLAST_JOBS must be a positive integer"):
+            device.run_parallel(_pid_and_threads, [(0,), (1,)], 2)

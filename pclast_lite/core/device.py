@@ -9,7 +9,8 @@ the default because it is fast whatever else the machine is doing: torch's threa
 they wait, and beside one other busy process a second thread makes a training step several times
 slower instead of faster (``python -m pclast_lite bench threads`` measures this; the README
 gives the figures). :func:`run_parallel` spreads independent tasks over joblib workers, one
-thread each, so that workers never compete for the same cores.
+thread each, so that workers never compete for the same cores; ``PCLAST_JOBS`` caps how many
+(:func:`job_limit`).
 """
 
 from __future__ import annotations
@@ -36,6 +37,19 @@ def thread_count() -> int:
     value = os.environ.get("PCLAST_THREADS", "").strip() or "1"
     if not value.isdigit() or int(value) < 1:
         raise ValueError(f"PCLAST_THREADS must be a positive integer; got {value!r}")
+    return int(value)
+
+
+def job_limit() -> int | None:
+    """The most worker processes :func:`run_parallel` starts: ``PCLAST_JOBS`` (a positive int),
+    or ``None`` (no limit) when it is unset. The test command sets 1: its two pytest workers
+    already fill two cores, and a sweep's own workers would each import torch and load the
+    models again, beside them."""
+    value = os.environ.get("PCLAST_JOBS", "").strip()
+    if not value:
+        return None
+    if not value.isdigit() or int(value) < 1:
+        raise ValueError(f"PCLAST_JOBS must be a positive integer (or unset); got {value!r}")
     return int(value)
 
 
@@ -79,11 +93,17 @@ def run_parallel(
 ) -> list[R]:
     """``[function(*args) for args in calls]`` in ``n_jobs`` joblib workers, one thread each.
 
-    ``n_jobs == 1`` runs in this process (with its thread count). The backend is the caller's
-    ``joblib.parallel_config`` (processes by default; Ray works unchanged).
+    ``n_jobs == 1`` runs in this process (with its thread count). :func:`job_limit` lowers
+    ``n_jobs``; limited to one, the calls run in this process with one thread each, as a worker
+    would run them. The backend is the caller's ``joblib.parallel_config`` (processes by default;
+    Ray works unchanged).
     """
     if n_jobs == 1:
         return [function(*args) for args in calls]
+    limit = job_limit()
+    n_jobs = n_jobs if limit is None else min(n_jobs, limit)
+    if n_jobs == 1:
+        return [_single_threaded(function, args) for args in calls]
     with warnings.catch_warnings():
         # loky retires idle workers and warns when tasks are still queued; our tasks take
         # minutes, so the warning is expected and changes nothing.
