@@ -100,15 +100,19 @@ def _stable(record: dict) -> dict:
     return stable
 
 
-def test_sweep_on_a_ray_cluster_matches_the_default_backend(cluster, tmp_path):
+def test_sweep_on_a_ray_cluster_matches_the_default_backend(cluster, tmp_path, monkeypatch):
+    # The test command caps a sweep's workers at one (conftest); here they must be Ray's two.
+    monkeypatch.delenv("PCLAST_JOBS", raising=False)
     alive = [node for node in cluster if node["Alive"]]
     assert len(alive) == 2, "the head and the worker node must both be up"
     shared, local = tmp_path / "shared", tmp_path / "local"
+    # The default backend first: it fills the cache that the cluster shares (the evaluation
+    # pairs take about 10 s to compute), so that the two Ray workers do not both compute them.
+    by_default = runner.run_sweep(RUNS, TINY, local, n_jobs=1)
     register_ray()
     with joblib.parallel_config(backend="ray"):
         on_ray = runner.run_sweep(RUNS, TINY, shared, n_jobs=2)
     assert [r["status"] for r in on_ray] == ["ok", "ok"], [r["error"] for r in on_ray]
-    by_default = runner.run_sweep(RUNS, TINY, local, n_jobs=1)
     assert [_stable(r) for r in on_ray] == [_stable(r) for r in by_default]
     # The records were written by the cluster's worker processes, into the shared folder.
     assert sorted(p.name for p in Path(shared).glob("*.json")) == sorted(
