@@ -196,6 +196,11 @@ def _quick_studies() -> dict[str, AblationConfig | ExoConfig | ArmConfig]:
             walk_transitions=30_000,
             quality_transitions=5000,
             representation_steps=200,
+            # Half the paper's batch halves the three inverse-model trainings of the quick grid
+            # (17 s each instead of 33-37 s) and notebook 07's quick claims still hold: at 256,
+            # ACRO's agent probe 12.7 px against the bound of 14.2 (12.3 at 512), the inverse
+            # family's distractor share 2.27 times the contrastive one's against 2 (2.50).
+            batch_size=256,
             cql_steps=20,
             probe_steps=500,
             pairs=10,
