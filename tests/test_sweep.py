@@ -351,3 +351,33 @@ def test_committed_table1_records_are_current():
     checksums = runner.walk_checksums(runs, FULL)
     stale = [r.run_id for r in runs if not is_finished(r, FULL, folder, checksums[r.walk_key])]
     assert not stale, stale
+
+
+def test_a_run_another_process_holds_is_taken_last(tmp_path, fake_execute):
+    import fcntl
+    import threading
+    import time
+
+    calls, _ = fake_execute
+    runs = table1_runs(QUICK, methods=["cql"])
+    held = runs[0]
+    # Another sweep computing the first run: it holds the run's lock until this sweep has
+    # done the other two, then writes its record and lets go.
+    with open(tmp_path / f"{held.run_id}.json.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+
+        def other_sweep():
+            # A sweep that waits for the held run first would never get there: give up after
+            # 30 s, so that the order below fails instead of the test hanging.
+            deadline = time.monotonic() + 30
+            while len(calls) < 2 and time.monotonic() < deadline:
+                time.sleep(0.01)
+            run_one(held, QUICK, tmp_path)
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+        other = threading.Thread(target=other_sweep)
+        other.start()
+        records = run_sweep(runs, QUICK, tmp_path)
+        other.join()
+    assert calls == [runs[1].run_id, runs[2].run_id, held.run_id]  # the last one is the other's
+    assert [r["status"] for r in records] == ["ok"] * 3

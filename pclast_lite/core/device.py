@@ -98,7 +98,7 @@ def run_parallel(
     would run them. The backend is the caller's ``joblib.parallel_config`` (processes by default;
     Ray works unchanged).
     """
-    if n_jobs == 1:
+    if n_jobs == 1 or not calls:
         return [function(*args) for args in calls]
     limit = job_limit()
     n_jobs = n_jobs if limit is None else min(n_jobs, limit)

@@ -325,13 +325,17 @@ def walk_checksums(runs: list[RunSpec], settings: Settings) -> dict[str, str]:
     return {key: first[key].walk(settings).sha256 for key in sorted(first)}
 
 
-def _claim_and_run(run: RunSpec, settings: Settings, folder: Path, dataset_sha256: str) -> None:
+def _claim_and_run(
+    run: RunSpec, settings: Settings, folder: Path, dataset_sha256: str, wait: bool = True
+) -> bool:
     """:func:`run_one`, unless another process finished ``run`` while this sweep waited for it:
     two notebooks' sweeps that share a run (04's and 05's planner rows, on two test workers)
-    then compute it once, the second reading the first one's record."""
-    with exclusive(folder / f"{run.run_id}.json"):
-        if not is_finished(run, settings, folder, dataset_sha256):
+    then compute it once, the second reading the first one's record. With ``wait=False`` a run
+    that another process holds is left alone: the result is whether this call dealt with it."""
+    with exclusive(folder / f"{run.run_id}.json", wait=wait) as held:
+        if held and not is_finished(run, settings, folder, dataset_sha256):
             run_one(run, settings, folder)
+    return held
 
 
 def run_sweep(
@@ -353,7 +357,11 @@ def run_sweep(
     started = time.time()
     try:
         calls = [(run, settings, folder, checksums[run.walk_key]) for run in todo]
-        run_parallel(_claim_and_run, calls, n_jobs)
+        # Runs that another process is computing come last, so that two sweeps over the same
+        # runs share them instead of one waiting for each run the other holds.
+        held = run_parallel(_claim_and_run, [(*call, False) for call in calls], n_jobs)
+        busy = [call for call, done in zip(calls, held, strict=True) if not done]
+        run_parallel(_claim_and_run, busy, n_jobs)
     except Exception:
         error = traceback.format_exc()
         for run in todo:
