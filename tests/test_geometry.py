@@ -207,3 +207,21 @@ def test_a_repeated_distance_question_is_answered_from_memory():
     for _ in range(RECENT_ANSWERS + 1):
         oracle.distance(HALLWAY.sample_free(rng, 50), b)
     assert len(oracle._recent) == RECENT_ANSWERS
+
+
+@pytest.mark.parametrize("name", ["hallway", "rooms", "spiral"])
+def test_a_move_is_clear_exactly_when_every_wall_is_farther_than_the_radius(name):
+    # The graphs test each move against the walls its box touches only; the rule they stand
+    # for is the distance to every wall. Moves up to a step long from every free cell.
+    from pclast_lite import get_maze
+    from pclast_lite.envs.geometry import offset_pairs, segment_clearance
+
+    oracle = GeodesicOracle(get_maze(name))
+    blocked = 0
+    for dr, dc in [(0, 1), (1, -1), (3, 2), (7, -12), (20, 20), (20, -20), (0, 20), (13, 5)]:
+        src, dst = offset_pairs(dr, dc, oracle.is_node)
+        p, q = oracle.centres[src], oracle.centres[dst]
+        every_wall = segment_clearance(p, q, oracle._walls) > oracle.maze.radius
+        assert np.array_equal(oracle._clear(src, dst), every_wall), (dr, dc)
+        blocked += int((~every_wall).sum())
+    assert blocked > 1000  # the long moves cross walls: the rule is exercised both ways
