@@ -44,21 +44,9 @@ from pclast_lite.envs.maze import PRESETS
 SCHEMA_VERSION = 1
 """Version of the run-record layout; :func:`load_record` refuses any other."""
 
-RECORD_KEYS = (
-    "schema_version",
-    "run_id",
-    "run",
-    "profile",
-    "status",
-    "config",
-    "seed",
-    "versions",
-    "metrics",
-    "curve",
-    "curve_unit",
-    "seconds",
-    "error",
-    "sha256",
+RECORD_KEYS = tuple(
+    "schema_version run_id run profile status config seed versions metrics curve curve_unit "
+    "seconds error sha256".split()
 )
 """The keys every run record has."""
 
