@@ -5,6 +5,7 @@ answers at once: ``table1`` (the Table 1 baselines sweep), ``ablations`` (the ab
 ``forward-study`` (notebook 04's refits of δ), ``planner-grid`` (notebooks 04-05's planner rows),
 ``decomposition`` (the planner with parts replaced by the truth), ``distractors`` (why the
 exogenous noise stays in φ), ``representation-grid`` (notebook 07's representations measured),
+``noisy-planner`` (the default planner on notebook 07's noisy maze),
 ``offline-grid`` (notebook 07's offline RL), ``conv-ppo`` (PPO with a convolutional encoder),
 ``reproduce`` (run every notebook in the full profile), ``bench`` (the micro-benchmarks),
 ``pretrained`` (the shipped models: list, pack, verify), ``docs`` (render the README and
@@ -27,6 +28,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "decomposition": (GRID, "the planner with parts replaced by the truth: run, status or verify"),
     "distractors": (GRID, "the distractor study of notebook 07's noise: run, status or verify"),
     "representation-grid": (GRID, "notebook 07's representations measured: run, status or verify"),
+    "noisy-planner": (
+        GRID,
+        "the default planner on notebook 07's noisy maze: run, status or verify",
+    ),
     "offline-grid": (GRID, "notebook 07's offline RL by quality: run, status or verify"),
     "conv-ppo": (GRID, "PPO with a convolutional image encoder: run, status or verify"),
     "reproduce": ("pclast_lite.reproduce", "run the notebooks top to bottom and stamp them"),

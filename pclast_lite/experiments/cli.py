@@ -76,6 +76,11 @@ def _representation_filters(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", nargs="+", type=int, help="default: ExoConfig.seed")
 
 
+def _noisy_planner_filters(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--noise", nargs="+", choices=("noisy", "noise-free"))
+    parser.add_argument("--seeds", nargs="+", type=int, help="default: ExoConfig.seed")
+
+
 def _offline_filters(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--qualities", nargs="+", choices=("medium", "medium-expert", "expert"))
     representations = ("acro", "pclast", "inverse", "driml", "homer", "curl")
@@ -137,6 +142,12 @@ GRIDS: dict[str, Grid] = {
         "Notebook 07's representations: each trained on the noisy walk (ACRO and PCLaSt also "
         "without the distractors), probed, clustered and, for PCLaSt, planned with.",
         _representation_filters,
+    ),
+    "noisy-planner": Grid(
+        "pclast_lite.experiments.noisy_planner",
+        "The default planner on notebook 07's noisy maze (δ and f₁ refitted on the noisy φ) "
+        "beside the paper's, on PCLaSt trained with and without the distractors.",
+        _noisy_planner_filters,
     ),
     "offline-grid": Grid(
         "pclast_lite.experiments.offline_grid",

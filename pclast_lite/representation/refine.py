@@ -128,6 +128,10 @@ def fit_one_step_inverse(
     return one_step.eval(), log
 
 
+WalkArrays = tuple[torch.Tensor, torch.Tensor, torch.Tensor]
+"""What the two fits read of a walk: a table of φ, the walk's rows of it, its actions."""
+
+
 class _Walk:
     """The walk as refitting reads it: φ of every pixel, the walk's pixels and its actions."""
 
@@ -137,7 +141,7 @@ class _Walk:
         self.pixels = torch.as_tensor(position_to_index(dataset.states), device=DEVICE)
         self.actions = torch.as_tensor(dataset.actions, dtype=torch.float32, device=DEVICE)
 
-    def arrays(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def arrays(self) -> WalkArrays:
         """``(table, pixels, actions)``, the arguments of the two fitting functions."""
         return self.table, self.pixels, self.actions
 
@@ -191,21 +195,26 @@ def cached_network(
     return load_or_build(path, load, build)
 
 
-def _cached_refits(
+def cached_refits(
     maze: Maze,
     model: PclastModel,
-    dataset: TransitionDataset,
+    read_walk: Callable[[], WalkArrays],
     base: dict[str, Any],
     config: RefineConfig,
 ) -> RefinedNetworks:
     """δ and f₁ of ``model`` from the cache, each fitted first if missing; ``base`` is the
-    planning model's cache key, to which each network adds the fields it depends on."""
-    cfg = model.config
-    walk: list[_Walk] = []  # built once, and only if a network must be trained
+    frozen model's cache key, to which each network adds the fields it depends on.
 
-    def read_walk() -> _Walk:
+    ``read_walk()`` gives the fits' arrays (called once, and only if a network must be trained):
+    for a maze's one-hot walk φ of every pixel and the walk's pixels; for a walk whose
+    observations light several pixels (notebook 07's noisy maze) φ of every step and the steps.
+    """
+    cfg = model.config
+    walk: list[WalkArrays] = []
+
+    def arrays() -> WalkArrays:
         if not walk:
-            walk.append(_Walk(model, dataset))
+            walk.append(read_walk())
         return walk[0]
 
     networks = {}
@@ -214,13 +223,13 @@ def _cached_refits(
             "forward",
             FORWARD_FIELDS,
             ForwardModel(cfg.latent_dim, config.forward_hidden, config.forward_residual),
-            lambda: fit_forward_model(*read_walk().arrays(), config),
+            lambda: fit_forward_model(*arrays(), config),
         ),
         (
             "inverse",
             INVERSE_FIELDS,
             InverseModel(cfg.latent_dim, 1, cfg.k_embedding, cfg.inverse_hidden, cfg.action_bins),
-            lambda: fit_one_step_inverse(model, *read_walk().arrays(), config),
+            lambda: fit_one_step_inverse(model, *arrays(), config),
         ),
     ):
         expect = {**base, name: {field: getattr(config, field) for field in fields}}
@@ -255,7 +264,9 @@ def get_refined(
     dataset = get_dataset(maze, settings.planning_data) if dataset is None else dataset
     model = planning_model(maze, training_seed, settings, dataset)
     base = frozen_model_key(model, dataset, settings.planning_train_for(training_seed))
-    return model, _cached_refits(maze, model, dataset, base, settings.refine)
+    return model, cached_refits(
+        maze, model, lambda: _Walk(model, dataset).arrays(), base, settings.refine
+    )
 
 
 # ---------------------------------------------------------------------------------------------
