@@ -96,3 +96,23 @@ def test_the_command_line_counts_and_refuses_bad_filters(tmp_output, capsys):
     with pytest.raises(SystemExit) as exit_info:
         command_line(["noisy-planner", "status", "--noise", "loud"])
     assert exit_info.value.code == 2
+
+
+def test_the_committed_records_are_current_and_match_the_representation_grid():
+    import json
+
+    from pclast_lite.core.config.settings import Settings
+    from pclast_lite.experiments.representation_grid import RepresentationRun
+
+    full = Settings.for_profile("full")
+    for run in noisy_planner.noisy_planner_runs(full, list(full.eval.training_seeds)):
+        record = runner.read_record(run, full)
+        assert record["status"] == "ok" and record["run"] == dataclasses.asdict(run)
+        expected = run.record_config(full, record["config"]["dataset_sha256"])
+        assert record["config"] == json.loads(json.dumps(expected))
+        # The paper's planner is the representation grid's, on the same model and pairs (its
+        # outcomes; the times differ between runs).
+        grid = runner.read_record(RepresentationRun("pclast", run.noise, run.seed), full)
+        outcomes = ("success_rate", "near_rate", "spl", "mean_steps", "mean_optimal_steps")
+        paper_row, recorded = record["metrics"]["planners"]["paper"], grid["metrics"]["planner"]
+        assert {k: paper_row[k] for k in outcomes} == {k: recorded[k] for k in outcomes}, run

@@ -11,8 +11,9 @@ scored again beside it, on the same pairs and the same seeded environments.
 ``python -m pclast_lite noisy-planner run --profile full`` runs one :class:`NoisyPlannerRun` per
 walk (noisy, or the same walk without its distractors) and seed, each writing
 ``<noise>-s<seed>.json`` into ``results/07_noisy_planner/``. PCLaSt is the representation
-grid's model (cached; trained first where it is not), so a run on one core takes the refits'
-few minutes and the two evaluations.
+grid's model (cached; trained first where it is not, about 4 minutes). In the full profile a run
+takes about 20 minutes on one core, 14 of them δ's 20,000 refit steps, so notebook 07 reads the
+committed records (:func:`planner_summaries`).
 """
 
 from __future__ import annotations
