@@ -7,6 +7,7 @@ import pytest
 
 from pclast_lite.__main__ import main as command_line
 from pclast_lite.experiments import noisy_planner, runner
+from pclast_lite.experiments.exo_study import walk_latents
 from pclast_lite.experiments.noisy_planner import PLANNERS, NoisyPlannerRun
 from pclast_lite.representation import refine
 from pclast_lite.representation.registry import get_representation
@@ -66,7 +67,7 @@ def test_refits_are_cached_under_phi_and_the_walk(tiny_settings, monkeypatch):
     fitted = {}
     for noise, walk in walks.items():
         model = get_representation("pclast", walk, tiny_settings.exo).model
-        latents = noisy_planner.walk_latents(model, walk)
+        latents = walk_latents(model, walk)
         # φ of each step's own observation: one row per state of the walk.
         assert latents.shape == (len(walk.states), model.config.latent_dim)
         fitted[noise] = (

@@ -200,6 +200,12 @@ def offline_rl(
     return score(learner.policy())
 
 
+def walk_latents(model: PclastModel, walk: ExoDataset) -> np.ndarray:
+    """φ of every observation of ``walk``, distractors as they were: ``(len(walk.states),
+    latent)``."""
+    return model.encode_observations(walk.observation_index(np.arange(len(walk.states))))
+
+
 def planner_success(
     model: PclastModel,
     dataset: ExoDataset,
@@ -213,7 +219,7 @@ def planner_success(
 
     The abstraction clusters ψ(φ(x)) of every observation of the walk, distractors included.
     """
-    latents = model.encode_observations(dataset.observation_index(np.arange(len(dataset.states))))
+    latents = walk_latents(model, dataset)
     hierarchy = build_hierarchy(model.map_latents(latents), settings.abstraction)
     planner = Planner(model, PlannerConfig.paper(), hierarchy, levels=levels, seed=seed)
     _, summary = evaluate(planner, pairs, make_env)

@@ -35,7 +35,7 @@ from pclast_lite.core.outputs import results_dir
 from pclast_lite.data.exo import ExoDataset
 from pclast_lite.evaluation.harness import evaluate, evaluation_set
 from pclast_lite.experiments.cli import select_runs
-from pclast_lite.experiments.exo_study import ExoEnvFactory, eval_config
+from pclast_lite.experiments.exo_study import ExoEnvFactory, eval_config, walk_latents
 from pclast_lite.experiments.representation_grid import NOISE, RepresentationRun
 from pclast_lite.experiments.runner import check_seed, ok_records
 from pclast_lite.planning.hierarchy import build_hierarchy
@@ -123,12 +123,6 @@ class NoisyPlannerRun:
         """Refit, then score both planners: the record's metrics (``success_rate`` is the
         default's)."""
         return {"metrics": measure(self, settings, dataset)}
-
-
-def walk_latents(model: PclastModel, walk: ExoDataset) -> np.ndarray:
-    """φ of every observation of ``walk`` (distractors as they were), ``(len(walk.states),
-    latent)``."""
-    return model.encode_observations(walk.observation_index(np.arange(len(walk.states))))
 
 
 def noisy_refits(
